@@ -1,0 +1,335 @@
+"""Paper A's wafer stage: the true (simulated) machine and the nominal model methods may use.
+
+The stage is a single mass with viscous damping driven by a linear motor (paper A, Eq 1),
+
+.. math::
+
+    m \\ddot y + b \\dot y = k u + d, \\qquad P(s) = \\frac{k}{m s^2 + b s}
+    = \\frac{11.7}{5.3 s^2 + 7.2 s} \\quad \\text{(Eq 2)},
+
+with u in volts and y in metres, sampled at ``Ts = 0.4 ms`` (below Eq 3). The disturbance d is
+the force ripple of the linear motor, Eq (4) in its position-only form and Eq (5) in its
+current-dependent form,
+
+.. math::
+
+    F_{rip} = u \\sum_{k=1}^{N} A_k \\cos(k \\tfrac{2\\pi}{P} y) + B_k \\sin(k \\tfrac{2\\pi}{P} y),
+
+plus a non-repeating force disturbance; the position sensor adds white measurement noise.
+
+Two worlds are kept apart here:
+
+* :class:`StageA` is the machine. Its parameters (:class:`StageAParams`) may differ from the
+  nominal model: mass, damping and motor constant, an unmodelled resonance of the measured
+  output and an input delay can be dialled in. It answers experiments through
+  :meth:`StageA.run`, which returns only what a real machine would record.
+* :class:`NominalModelA` is what a tuning method may know: the identified model of Eq (2) and
+  the (known) feedback controller. It is a separate object; nothing in it reads the machine.
+
+Sampling
+--------
+The plant is sampled exactly with a zero-order hold (matrix exponential), for both the motor
+input u and the disturbance force. The ripple force is evaluated at the sample instant (from
+the true position and the applied voltage) and held over the sample like the input: this is
+the modelling choice that makes the loop a discrete-time system simulated without integration
+error. Within a sample the stage moves by ``v Ts = 75 um`` at most, 0.3% of the default
+magnet pitch, so the held ripple differs from the continuous one by well under 1%.
+
+Default ripple
+--------------
+The paper gives no values. The defaults below (24 mm magnet pitch, two harmonics of 0.3 and
+0.1 N/V) make the ripple, seen through the PID loop, the dominant error during the scan:
+a peak of a few hundred nanometres with the nominal-model feedforward, far above the 0.5 nm
+measurement noise, the scale of paper A's Table 1 (rows 1, 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+from numpy.typing import NDArray
+
+from wafer_lib import _checks
+from wafer_lib.loop import SampledLoop, Trial, simulate_loop
+from wafer_lib.pid import PIDParams, pid_discrete
+from wafer_lib.trajectory import Trajectory
+
+__all__ = [
+    "RippleParams",
+    "StageAParams",
+    "NominalModelA",
+    "StageA",
+    "nominal_feedforward",
+    "ripple_force",
+]
+
+
+@dataclass(frozen=True)
+class RippleParams:
+    """Force-ripple model of Eqs (4)-(5); amplitudes in N/V (Eq 5) or N (Eq 4)."""
+
+    pitch: float = 0.024  # magnet pitch P (m)
+    cos_amplitudes: tuple[float, ...] = (0.3, 0.1)  # A_1 .. A_N
+    sin_amplitudes: tuple[float, ...] = (0.15, -0.05)  # B_1 .. B_N
+    current_dependent: bool = True  # True: Eq (5), ripple scales with u; False: Eq (4)
+
+    def __post_init__(self) -> None:
+        _checks.positive("pitch", self.pitch)
+        a = _checks.finite_array("cos_amplitudes", self.cos_amplitudes)
+        b = _checks.finite_array("sin_amplitudes", self.sin_amplitudes)
+        if a.size != b.size:
+            raise ValueError(
+                f"cos_amplitudes and sin_amplitudes must have the same length, got "
+                f"{a.size} and {b.size}"
+            )
+
+    @property
+    def harmonics(self) -> int:
+        """Number N of harmonics."""
+        return len(self.cos_amplitudes)
+
+
+@dataclass(frozen=True)
+class StageAParams:
+    """The true machine of paper A; defaults equal the nominal model of Eq (2)."""
+
+    mass: float = 5.3  # m in Eq (1) (kg): Eq (2) denominator
+    damping: float = 7.2  # b in Eq (1) (N s/m): Eq (2) denominator
+    gain: float = 11.7  # k in Eq (1), motor/amplifier constant (N/V): Eq (2) numerator
+    Ts: float = 4e-4  # sampling time (s), paper A below Eq (3)
+    ripple: RippleParams = field(default_factory=RippleParams)  # d of Eqs (4)-(5)
+    resonance_hz: float | None = None  # unmodelled output resonance (Hz); None: absent
+    resonance_damping: float = 0.05  # relative damping of that resonance
+    delay_samples: int = 0  # extra input delay (samples) the nominal model does not know
+    noise_std: float = 0.5e-9  # white position-measurement noise (m, standard deviation)
+    disturbance_std: float = 0.004  # non-repeating white force disturbance (N, std per sample)
+
+    def __post_init__(self) -> None:
+        _checks.positive("mass", self.mass)
+        _checks.nonnegative("damping", self.damping)
+        _checks.positive("gain", self.gain)
+        _checks.positive("Ts", self.Ts)
+        if self.resonance_hz is not None:
+            _checks.in_range("resonance_hz", self.resonance_hz, 0.0, 0.5 / self.Ts)
+        _checks.in_range("resonance_damping", self.resonance_damping, 0.0, 1.0, closed=True)
+        if isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, int):
+            raise ValueError(f"delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        if self.delay_samples < 0:
+            raise ValueError(f"delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        _checks.nonnegative("noise_std", self.noise_std)
+        _checks.nonnegative("disturbance_std", self.disturbance_std)
+
+
+@dataclass(frozen=True)
+class NominalModelA:
+    """What a tuning method may know: the model of Eq (2) and the feedback controller."""
+
+    mass: float = 5.3  # m of the identified model, Eq (2)
+    damping: float = 7.2  # b of the identified model, Eq (2)
+    gain: float = 11.7  # k of the identified model, Eq (2)
+    Ts: float = 4e-4  # sampling time (s)
+    controller: PIDParams = field(default_factory=PIDParams)  # the fixed PID of Eq (3)
+
+    def __post_init__(self) -> None:
+        _checks.positive("mass", self.mass)
+        _checks.nonnegative("damping", self.damping)
+        _checks.positive("gain", self.gain)
+        _checks.positive("Ts", self.Ts)
+
+    def plant_continuous(self) -> ct.TransferFunction:
+        """``P(s) = k / (m s^2 + b s)`` of Eq (2), volts to metres."""
+        return ct.tf([self.gain], [self.mass, self.damping, 0.0])
+
+    def plant_discrete(self) -> ct.StateSpace:
+        """The ZOH-sampled plant (exact), states ``[y, dy/dt]``, ``dt = Ts``."""
+        A, B, C = _rigid_body(self.mass, self.damping, self.gain)
+        return ct.c2d(ct.ss(A, B[:, :1], C, 0.0), self.Ts, method="zoh")
+
+    def controller_discrete(self) -> ct.StateSpace:
+        """The Tustin-sampled PID of Eq (3) (see :mod:`wafer_lib.pid`)."""
+        return pid_discrete(self.controller, self.Ts)
+
+    def process_sensitivity(self) -> ct.StateSpace:
+        """``H_uf = P / (1 + P C)`` of paper A Eq (11), feedforward to output, not simplified."""
+        return ct.feedback(self.plant_discrete(), self.controller_discrete())
+
+    def complementary_sensitivity(self) -> ct.StateSpace:
+        """``H_r = P C / (1 + P C)`` of paper A Eq (10), reference to output."""
+        return ct.feedback(self.plant_discrete() * self.controller_discrete(), 1)
+
+    def sensitivity(self) -> ct.StateSpace:
+        """``S = 1 / (1 + P C)``, reference to error ``e = r - y``."""
+        return ct.feedback(ct.ss([], [], [], 1.0, self.Ts), self.plant_discrete()
+                           * self.controller_discrete())
+
+
+class StageA:
+    """The simulated wafer stage of paper A: answers experiments, hides its insides.
+
+    Parameters
+    ----------
+    params : StageAParams, optional
+        The true machine (defaults equal the nominal model, with ripple and noise).
+    controller : PIDParams, optional
+        The fixed feedback controller running on the machine (paper A Eq 3).
+
+    Examples
+    --------
+    >>> from wafer_lib.trajectory import scan_trajectory
+    >>> machine = StageA()
+    >>> traj = scan_trajectory()
+    >>> trial = machine.run(traj, nominal_feedforward(NominalModelA(), traj), seed=0)
+    >>> trial.error.shape == traj.t.shape
+    True
+    """
+
+    def __init__(self, params: StageAParams | None = None, controller: PIDParams | None = None):
+        self._params = StageAParams() if params is None else params
+        self._controller = PIDParams() if controller is None else controller
+        self._loop = _build_loop(self._params, self._controller)
+
+    @property
+    def Ts(self) -> float:
+        """Sampling time (s): public knowledge of any machine."""
+        return self._params.Ts
+
+    def run(
+        self,
+        reference: Trajectory,
+        feedforward: NDArray[np.float64] | None = None,
+        *,
+        seed: int = 0,
+    ) -> Trial:
+        """Run one closed-loop trial and return what the machine records.
+
+        Parameters
+        ----------
+        reference : Trajectory
+            The reference to track; its ``Ts`` must equal the machine's.
+        feedforward : ndarray, shape (N,), optional
+            Feedforward voltage u_f, held by the ZOH over each sample; zeros if omitted.
+        seed : int
+            Seed of the generator drawing this trial's measurement noise and non-repeating
+            disturbance (a different seed is a different, independent realisation).
+
+        Returns
+        -------
+        Trial
+            Time, reference, measured output, error, feedback and feedforward effort.
+        """
+        if not np.isclose(reference.Ts, self.Ts, rtol=1e-12, atol=0.0):
+            raise ValueError(f"reference.Ts must equal the machine's Ts={self.Ts}, "
+                             f"got {reference.Ts!r}")
+        n = reference.n
+        u_ff = np.zeros(n) if feedforward is None else _checks.finite_array(
+            "feedforward", feedforward)
+        _checks.same_length(reference=reference.position, feedforward=u_ff)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        rng = np.random.default_rng(seed)
+        noise = self._params.noise_std * rng.standard_normal(n)
+        force = self._params.disturbance_std * rng.standard_normal(n)
+        return simulate_loop(self._loop, reference, u_ff, noise, force)
+
+
+def nominal_feedforward(model: NominalModelA, reference: Trajectory) -> NDArray[np.float64]:
+    """Return the model-based feedforward ``u_f = (m a + b v) / k``, timed for the ZOH.
+
+    Parameters
+    ----------
+    model : NominalModelA
+        The nominal model (m, b, k of Eq 2).
+    reference : Trajectory
+        The reference; its continuous profile is evaluated at the sample instants.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Sample k holds the interval average of the continuous inverse over
+        ``[t_k, t_{k+1}]``.
+
+    Notes
+    -----
+    Integrating Eq (1) with d = 0 over one hold interval gives the exact relation
+
+    .. math::
+
+        k\\,u_k T_s = m\\,(\\dot r(t_{k+1}) - \\dot r(t_k)) + b\\,(r(t_{k+1}) - r(t_k)),
+
+    so the held voltage that reproduces the reference's change of momentum over each sample
+    is the interval average used here. Evaluating ``(m a + b v)/k`` at ``t_k`` instead lags
+    the continuous reference by half a sample: on this stage that alone leaves about 0.5 um
+    of error during the acceleration (measured in the tests).
+
+    Examples
+    --------
+    >>> from wafer_lib.trajectory import scan_trajectory
+    >>> u = nominal_feedforward(NominalModelA(), scan_trajectory())
+    >>> round(float(u.max()), 2)
+    2.44
+    """
+    from wafer_lib.trajectory import profile_at
+
+    t_next = reference.t + reference.Ts
+    r1, v1, _, _ = profile_at(reference.profile, t_next)
+    dr = r1 - reference.position
+    dv = v1 - reference.velocity
+    return (model.mass * dv + model.damping * dr) / (model.gain * reference.Ts)
+
+
+def ripple_force(ripple: RippleParams, position: NDArray, voltage: NDArray) -> NDArray:
+    """Return the force ripple of Eq (5) (or Eq (4) if not current dependent), in N.
+
+    Examples
+    --------
+    >>> r = RippleParams(pitch=0.02, cos_amplitudes=(1.0,), sin_amplitudes=(0.0,))
+    >>> float(ripple_force(r, np.array([0.0]), np.array([2.0]))[0])
+    2.0
+    """
+    y = np.asarray(position, dtype=float)
+    u = np.asarray(voltage, dtype=float)
+    w = 2.0 * np.pi / ripple.pitch
+    total = np.zeros(np.broadcast(y, u).shape)
+    for k, (a, b) in enumerate(zip(ripple.cos_amplitudes, ripple.sin_amplitudes, strict=True),
+                               start=1):
+        total = total + a * np.cos(k * w * y) + b * np.sin(k * w * y)
+    return u * total if ripple.current_dependent else total
+
+
+def _rigid_body(mass: float, damping: float, gain: float):
+    """Continuous state space of Eq (1): states [y, dy/dt], inputs [u (V), d (N)]."""
+    A = np.array([[0.0, 1.0], [0.0, -damping / mass]])
+    B = np.array([[0.0, 0.0], [gain / mass, 1.0 / mass]])
+    C = np.array([[1.0, 0.0]])
+    return A, B, C
+
+
+def _build_loop(p: StageAParams, controller: PIDParams) -> SampledLoop:
+    """Assemble the machine's sampled loop: exact ZOH plant, PID, ripple, delay."""
+    A, B, C = _rigid_body(p.mass, p.damping, p.gain)
+    if p.resonance_hz is not None:
+        # Output resonance w^2/(s^2 + 2 zeta w s + w^2) between the stage and its sensor.
+        w = 2.0 * np.pi * p.resonance_hz
+        z = p.resonance_damping
+        Ar = np.array([[0.0, 1.0], [-(w**2), -2.0 * z * w]])
+        A = np.block([[A, np.zeros((2, 2))], [np.array([[0.0, 0.0], [w**2, 0.0]]), Ar]])
+        B = np.vstack([B, np.zeros((2, 2))])
+        C = np.array([[0.0, 0.0, 1.0, 0.0]])
+    plant = ct.c2d(ct.ss(A, B, C, np.zeros((1, 2))), p.Ts, method="zoh")
+    position_row = np.zeros(plant.nstates)
+    position_row[0] = 1.0  # the rigid-body position sets the ripple phase
+    cd = pid_discrete(controller, p.Ts)
+    return SampledLoop(
+        Ap=np.asarray(plant.A), Bu=np.asarray(plant.B[:, 0]), Bf=np.asarray(plant.B[:, 1]),
+        Cy=np.asarray(plant.C[0]), Cpos=position_row,
+        Ac=np.asarray(cd.A), Bc=np.asarray(cd.B[:, 0]), Cc=np.asarray(cd.C[0]),
+        Dc=float(cd.D[0, 0]),
+        delay=p.delay_samples,
+        ripple_wavenumber=2.0 * np.pi / p.ripple.pitch,
+        ripple_cos=np.asarray(p.ripple.cos_amplitudes, dtype=float),
+        ripple_sin=np.asarray(p.ripple.sin_amplitudes, dtype=float),
+        ripple_current_dependent=p.ripple.current_dependent,
+        Ts=p.Ts,
+    )
