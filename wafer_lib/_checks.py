@@ -64,7 +64,7 @@ def finite_array(name: str, value: ArrayLike, *, ndim: int = 1) -> NDArray[np.fl
     if not np.all(np.isfinite(arr)):
         bad = np.flatnonzero(~np.isfinite(arr.ravel()))
         raise ValueError(
-            f"{name} must contain only finite values, got {arr.ravel()[bad[0]]!r} "
+            f"{name} must contain only finite values, got {float(arr.ravel()[bad[0]])!r} "
             f"at flat index {bad[0]} ({bad.size} non-finite entries)"
         )
     return arr

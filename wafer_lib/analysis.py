@@ -59,9 +59,17 @@ def frequency_response(sys: ct.LTI, f_hz: NDArray[np.float64]) -> NDArray[np.com
     """Return the complex frequency response of a SISO system at ``f_hz`` (Hz)."""
     f = _checks.finite_array("f_hz", f_hz)
     w = 2.0 * np.pi * f
-    if sys.dt:
-        return np.asarray(sys(np.exp(1j * w * sys.dt)), dtype=complex).reshape(-1)
-    return np.asarray(sys(1j * w), dtype=complex).reshape(-1)
+    x = np.exp(1j * w * sys.dt) if sys.dt else 1j * w
+    ss = ct.ss(sys)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    if A.shape[0] == 0:
+        return np.full(x.shape, D[0, 0], dtype=complex)
+    # Batched solves of (x I - A) v = B: exact state-space evaluation, no polynomial
+    # coefficients (which lose the pole-zero pairs near z = 1), fast for small orders.
+    eye = np.eye(A.shape[0])
+    M = x[:, None, None] * eye[None] - A[None]
+    v = np.linalg.solve(M, np.broadcast_to(B[:, :1], (x.size, *B[:, :1].shape)))
+    return (v[:, :, 0] @ C[0] + D[0, 0]).astype(complex)
 
 
 def loop_properties(plant: ct.LTI, controller: ct.LTI, n: int = 20000) -> LoopProperties:

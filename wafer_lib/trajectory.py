@@ -15,8 +15,8 @@ This module uses a smooth, jerk-limited profile: the acceleration is a raised-si
 whose jerk :math:`j = a_{max} (\\pi/T_a) \\sin(2\\pi\\tau/T_a)` is continuous and zero at both
 ends, so no derivative of the reference up to jerk jumps. Reaching ``v`` requires
 :math:`a_{max} T_a / 2 = v`, so the acceleration duration sets the peak acceleration:
-:math:`a_{max} = 2 v / T_a`. The default ``T_a = 0.0712 s`` (178 samples) gives ``a_max = 5.27 m/s^2`` and a
-peak of ``(m a + b v)/k`` of 2.444 V, next to the paper's 2.44 V.
+:math:`a_{max} = 2 v / T_a`. The default ``T_a = 0.0712 s`` (178 samples) gives
+``a_max = 5.27 m/s^2`` and a peak of ``(m a + b v)/k`` of 2.444 V, next to the paper's 2.44 V.
 
 Every sample carries a phase label, one of :data:`PHASES`, so that metrics can select the
 acceleration or the scan window.

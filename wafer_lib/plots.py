@@ -1,0 +1,140 @@
+"""Plotting: one function per book figure, each returning a matplotlib Figure.
+
+Computation lives elsewhere; these functions take results (trajectories, trials, models) and
+draw them. Block diagrams are in :mod:`wafer_lib.diagrams`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from wafer_lib.analysis import frequency_grid, frequency_response, loop_properties
+from wafer_lib.loop import Trial
+from wafer_lib.stage_a import NominalModelA
+from wafer_lib.trajectory import PHASES, Trajectory
+
+__all__ = ["reference_figure", "loop_bode_figure", "sensitivity_figure", "trial_figure"]
+
+_PHASE_COLOURS = {"rest": "0.93", "acceleration": "#fde9c9", "scan": "#dcebf7"}
+
+
+def reference_figure(traj: Trajectory) -> Figure:
+    """Paper A Fig 2: reference position, velocity and acceleration, phases shaded."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
+    signals = [
+        (traj.position * 1e3, "position r (mm)"),
+        (traj.velocity, "velocity (m/s)"),
+        (traj.acceleration, r"acceleration (m/s$^2$)"),
+    ]
+    for ax, (sig, label) in zip(axes, signals, strict=True):
+        _shade_phases(ax, traj.t, traj.phase)
+        ax.plot(traj.t, sig, color="C0", lw=1.5)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(handles=_phase_handles(), loc="upper left", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def loop_bode_figure(model: NominalModelA) -> Figure:
+    """Bode diagram of plant P, controller C and open loop L = P C, crossover marked."""
+    P = model.plant_discrete()
+    C = model.controller_discrete()
+    # Stop at 0.99 Nyquist: the ZOH sampling zero near z = -1 makes |P| plunge at Nyquist.
+    f = frequency_grid(model.Ts, 4000)
+    f = f[f < 0.99 * 0.5 / model.Ts]
+    hp, hc = frequency_response(P, f), frequency_response(C, f)
+    hl = hp * hc
+    phases = [np.unwrap(np.angle(hp)), np.unwrap(np.angle(hc))]
+    phases.append(phases[0] + phases[1])  # L's phase on the branch of P's and C's
+    props = loop_properties(P, C)
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+    curves = [(hp, r"plant $P$ (m/V)", "C0"), (hc, r"PID $C$ (V/m)", "C1"),
+              (hl, r"open loop $L = PC$", "C2")]
+    for (h, label, c), ph in zip(curves, phases, strict=True):
+        am.loglog(f, np.abs(h), color=c, label=label)
+        ap.semilogx(f, np.degrees(ph), color=c)
+    ap.axhline(-180.0, color="0.5", lw=0.8, ls="--")
+    am.axhline(1.0, color="0.5", lw=0.8, ls="--")
+    for ax in (am, ap):
+        ax.axvline(props.crossover_hz, color="C3", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+    am.annotate(f"crossover {props.crossover_hz:.1f} Hz\nPM {props.phase_margin_deg:.1f}°, "
+                f"GM {props.gain_margin_db:.1f} dB", (props.crossover_hz, 1.0),
+                xytext=(10, 30), textcoords="offset points", fontsize=8, color="C3")
+    am.set_ylabel("magnitude")
+    am.legend(fontsize=8)
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("frequency (Hz)")
+    return fig
+
+
+def sensitivity_figure(model: NominalModelA) -> Figure:
+    """Sensitivity |S| and complementary sensitivity |T| of the nominal loop, in dB."""
+    P = model.plant_discrete()
+    C = model.controller_discrete()
+    f = frequency_grid(model.Ts, 4000)
+    L = frequency_response(P, f) * frequency_response(C, f)
+    S = 1.0 / (1.0 + L)
+    T = L / (1.0 + L)
+    props = loop_properties(P, C)
+    fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
+    ax.semilogx(f, 20 * np.log10(np.abs(S)), label=r"$|S| = |1/(1+PC)|$")
+    ax.semilogx(f, 20 * np.log10(np.abs(T)), label=r"$|T| = |PC/(1+PC)|$")
+    ax.plot(props.peak_sensitivity_hz, props.peak_sensitivity_db, "o", color="C3")
+    ax.annotate(f"peak |S| {props.peak_sensitivity_db:.2f} dB at "
+                f"{props.peak_sensitivity_hz:.0f} Hz", (props.peak_sensitivity_hz,
+                props.peak_sensitivity_db), xytext=(-160, 10), textcoords="offset points",
+                fontsize=8, color="C3")
+    ax.set_ylim(-80, 10)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("magnitude (dB)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    return fig
+
+
+def trial_figure(trials: Mapping[str, Trial], *, error_scale: float = 1e-6) -> Figure:
+    """Tracking error and control efforts of one or more trials, phases shaded.
+
+    Parameters
+    ----------
+    trials : mapping of label to Trial
+        The trials to overlay (same time base).
+    error_scale : float
+        Unit of the error axis in metres (1e-6: micrometres).
+    """
+    unit = {1e-6: "um", 1e-9: "nm"}.get(error_scale, f"x{error_scale:g} m")
+    fig, (ae, au) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+    first = next(iter(trials.values()))
+    for ax in (ae, au):
+        _shade_phases(ax, first.t, first.phase)
+        ax.grid(alpha=0.3)
+    for i, (label, tr) in enumerate(trials.items()):
+        ae.plot(tr.t, tr.error / error_scale, color=f"C{i}", lw=1.0, label=label)
+        au.plot(tr.t, tr.u, color=f"C{i}", lw=1.0, label=f"{label}: u")
+        if np.any(tr.u_ff):
+            au.plot(tr.t, tr.u_ff, color=f"C{i}", lw=1.0, ls="--", label=f"{label}: $u_f$")
+    ae.set_ylabel(f"error e = r - y ({unit})")
+    ae.legend(fontsize=8)
+    au.set_ylabel("control effort (V)")
+    au.set_xlabel("time (s)")
+    au.legend(fontsize=8, ncol=2)
+    return fig
+
+
+def _shade_phases(ax, t, phase) -> None:
+    for name in PHASES:
+        idx = np.flatnonzero(phase == name)
+        if idx.size:
+            ax.axvspan(t[idx[0]], t[idx[-1]], color=_PHASE_COLOURS[name], lw=0, zorder=0)
+
+
+def _phase_handles():
+    from matplotlib.patches import Patch
+
+    return [Patch(color=_PHASE_COLOURS[p], label=p) for p in PHASES]
