@@ -178,6 +178,26 @@ def test_nominal_model_loop_properties():
     assert p.closed_loop_stable
 
 
+def test_comparison_machine_loop_figures():
+    # The figures quoted in comparison_machine's docstring, from an independent python-control
+    # construction of the same plant: rigid body, 900 Hz output mode, one-sample delay.
+    from wafer_lib.stage_a import comparison_machine
+
+    p = comparison_machine()
+    w = 2 * np.pi * p.resonance_hz
+    Pc = ct.tf([p.gain], [p.mass, p.damping, 0.0]) * ct.tf(
+        [w**2], [1.0, 2 * p.resonance_damping * w, w**2])
+    Pd = ct.c2d(ct.ss(Pc), p.Ts, method="zoh") * ct.tf([1.0], [1.0, 0.0], p.Ts)
+    props = loop_properties(ct.ss(Pd), NominalModelA().controller_discrete())
+    assert_allclose([props.crossover_hz, props.phase_margin_deg, props.gain_margin_db,
+                     props.peak_sensitivity_db], [117.5, 44.7, 7.3, 6.06], atol=0.05)
+    assert props.closed_loop_stable
+    # and the machine built from these parameters runs stably
+    traj = scan_trajectory(ScanProfile(scan_duration=0.1))
+    trial = StageA(p).run(traj, nominal_feedforward(NominalModelA(), traj))
+    assert np.abs(trial.error).max() < 1e-4
+
+
 def test_nominal_closed_loops_are_not_simplified():
     m = NominalModelA()
     H = m.process_sensitivity()

@@ -63,6 +63,7 @@ __all__ = [
     "StageA",
     "nominal_feedforward",
     "ripple_force",
+    "comparison_machine",
 ]
 
 
@@ -232,6 +233,32 @@ class StageA:
         noise = self._params.noise_std * rng.standard_normal(n)
         force = self._params.disturbance_std * rng.standard_normal(n)
         return simulate_loop(self._loop, reference, u_ff, noise, force)
+
+
+def comparison_machine() -> StageAParams:
+    """Return the true machine on which paper A's methods are compared (paper A chapters).
+
+    A perfect simulated machine would make the comparison meaningless: every method would
+    reach the noise floor. This machine differs from the nominal model of Eq (2) the way a
+    real one differs from its identified model:
+
+    * mass 5.6 kg (+5.7 %), damping 6.5 N s/m (-10 %), motor constant 11.2 N/V (-4.3 %);
+    * an unmodelled output resonance at 900 Hz with 3 % damping (a sensor-frame mode);
+    * one sample of computation delay on the input;
+    * the default force ripple, 0.5 nm measurement noise and the non-repeating force
+      disturbance.
+
+    With the PID of Eq (3) its loop keeps a 117.5 Hz crossover, 44.7 deg phase margin,
+    7.3 dB gain margin and a 6.06 dB peak sensitivity (nominal: 126.9 Hz, 60.8 deg,
+    15.5 dB, 2.89 dB; checked in the tests).
+
+    Examples
+    --------
+    >>> comparison_machine().delay_samples
+    1
+    """
+    return StageAParams(mass=5.6, damping=6.5, gain=11.2, resonance_hz=900.0,
+                        resonance_damping=0.03, delay_samples=1)
 
 
 def nominal_feedforward(model: NominalModelA, reference: Trajectory) -> NDArray[np.float64]:
