@@ -49,8 +49,7 @@ def test_discrete_is_tustin_of_continuous():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("kp", 0.0), ("kp", -1.0), ("ki", -2.0), ("kd", float("nan")),
-     ("derivative_cutoff_hz", 0.0)],
+    [("kp", 0.0), ("kp", -1.0), ("ki", -2.0), ("kd", float("nan")), ("derivative_cutoff_hz", 0.0)],
 )
 def test_bad_gains_raise(field, value):
     with pytest.raises(ValueError, match=field):

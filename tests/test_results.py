@@ -10,16 +10,23 @@ from wafer_lib.results import read_metrics, read_signals, write_metrics, write_s
 
 
 def test_metrics_round_trip_and_numpy_conversion(tmp_path):
-    m = {"a": np.float64(1.5), "b": np.int64(3), "c": np.array([1.0, 2.0]), "d": {"x": True},
-         "e": "text", "f": None}
+    m = {
+        "a": np.float64(1.5),
+        "b": np.int64(3),
+        "c": np.array([1.0, 2.0]),
+        "d": {"x": True},
+        "e": "text",
+        "f": None,
+    }
     write_metrics(tmp_path / "run", m)
     back = read_metrics(tmp_path / "run")
     assert back == {"a": 1.5, "b": 3, "c": [1.0, 2.0], "d": {"x": True}, "e": "text", "f": None}
     json.loads((tmp_path / "run" / "metrics.json").read_text())  # valid strict JSON
 
 
-@pytest.mark.parametrize("bad", [float("nan"), float("inf"), [1.0, float("nan")],
-                                 {"inner": float("-inf")}])
+@pytest.mark.parametrize(
+    "bad", [float("nan"), float("inf"), [1.0, float("nan")], {"inner": float("-inf")}]
+)
 def test_non_finite_metric_raises_naming_the_key(tmp_path, bad):
     with pytest.raises(ValueError, match="metric 'peak"):
         write_metrics(tmp_path, {"peak": bad})

@@ -43,8 +43,7 @@ def test_sampled_plant_matches_python_control_c2d():
     mine = model.plant_discrete()
     z = np.exp(1j * 2 * np.pi * np.array([0.5, 5.0, 50.0, 500.0, 1200.0]) * 4e-4)
     assert_allclose(np.asarray(mine(z)).ravel(), np.asarray(ref(z)).ravel(), rtol=1e-8)
-    assert_allclose(np.sort(np.abs(ct.poles(mine))), [np.exp(-7.2 / 5.3 * 4e-4), 1.0],
-                    rtol=1e-12)
+    assert_allclose(np.sort(np.abs(ct.poles(mine))), [np.exp(-7.2 / 5.3 * 4e-4), 1.0], rtol=1e-12)
     assert mine.dt == 4e-4
 
 
@@ -85,8 +84,7 @@ def test_output_resonance_matches_linear_simulation(traj):
     model = NominalModelA()
     u_ff = nominal_feedforward(model, traj)
     fr, zr = 900.0, 0.05
-    machine = StageA(StageAParams(ripple=NO_RIPPLE, resonance_hz=fr, resonance_damping=zr,
-                                  **QUIET))
+    machine = StageA(StageAParams(ripple=NO_RIPPLE, resonance_hz=fr, resonance_damping=zr, **QUIET))
     w = 2 * np.pi * fr
     plant_c = ct.tf([11.7], [5.3, 7.2, 0.0]) * ct.tf([w**2], [1.0, 2 * zr * w, w**2])
     plant = ct.c2d(ct.ss(plant_c), 4e-4, method="zoh")
@@ -101,11 +99,16 @@ def test_ripple_force_formula():
     y = np.array([0.0, 0.003, 0.011])
     u = np.array([1.0, -2.0, 0.5])
     w = 2 * np.pi / 0.02
-    expected = u * (0.3 * np.cos(w * y) + 0.2 * np.sin(w * y) + 0.1 * np.cos(2 * w * y)
-                    - 0.05 * np.sin(2 * w * y))
+    expected = u * (
+        0.3 * np.cos(w * y)
+        + 0.2 * np.sin(w * y)
+        + 0.1 * np.cos(2 * w * y)
+        - 0.05 * np.sin(2 * w * y)
+    )
     assert_allclose(ripple_force(r, y, u), expected, rtol=1e-14)
-    r4 = RippleParams(pitch=0.02, cos_amplitudes=(0.3, 0.1), sin_amplitudes=(0.2, -0.05),
-                      current_dependent=False)
+    r4 = RippleParams(
+        pitch=0.02, cos_amplitudes=(0.3, 0.1), sin_amplitudes=(0.2, -0.05), current_dependent=False
+    )
     assert_allclose(ripple_force(r4, y, u), expected / u, rtol=1e-14)
 
 
@@ -161,7 +164,7 @@ def test_noise_is_seeded_and_independent(traj):
     # Measurement noise only: the output deviates from the quiet one by about noise_std.
     noisy = StageA(StageAParams(ripple=NO_RIPPLE, noise_std=1e-9, disturbance_std=0.0))
     d = noisy.run(traj, seed=3)
-    est = np.std(d.output[: 50] - quiet.output[: 50])  # before the loop reacts much
+    est = np.std(d.output[:50] - quiet.output[:50])  # before the loop reacts much
     assert 0.5e-9 < est < 1.5e-9
 
 
@@ -173,8 +176,11 @@ def test_nominal_model_loop_properties():
     assert_allclose(p.phase_margin_deg, ref[1], rtol=1e-3)
     assert_allclose(p.gain_margin_db, 20 * np.log10(ref[0]), rtol=1e-3)
     assert_allclose(p.bandwidth, ref[4], rtol=1e-3)
-    assert_allclose([p.crossover_hz, p.phase_margin_deg, p.gain_margin_db,
-                     p.peak_sensitivity_db], [126.9, 60.8, 15.5, 2.89], atol=0.05)
+    assert_allclose(
+        [p.crossover_hz, p.phase_margin_deg, p.gain_margin_db, p.peak_sensitivity_db],
+        [126.9, 60.8, 15.5, 2.89],
+        atol=0.05,
+    )
     assert p.closed_loop_stable
 
 
@@ -186,11 +192,20 @@ def test_comparison_machine_loop_figures():
     p = comparison_machine()
     w = 2 * np.pi * p.resonance_hz
     Pc = ct.tf([p.gain], [p.mass, p.damping, 0.0]) * ct.tf(
-        [w**2], [1.0, 2 * p.resonance_damping * w, w**2])
+        [w**2], [1.0, 2 * p.resonance_damping * w, w**2]
+    )
     Pd = ct.c2d(ct.ss(Pc), p.Ts, method="zoh") * ct.tf([1.0], [1.0, 0.0], p.Ts)
     props = loop_properties(ct.ss(Pd), NominalModelA().controller_discrete())
-    assert_allclose([props.crossover_hz, props.phase_margin_deg, props.gain_margin_db,
-                     props.peak_sensitivity_db], [117.5, 44.7, 7.3, 6.06], atol=0.05)
+    assert_allclose(
+        [
+            props.crossover_hz,
+            props.phase_margin_deg,
+            props.gain_margin_db,
+            props.peak_sensitivity_db,
+        ],
+        [117.5, 44.7, 7.3, 6.06],
+        atol=0.05,
+    )
     assert props.closed_loop_stable
     # and the machine built from these parameters runs stably
     traj = scan_trajectory(ScanProfile(scan_duration=0.1))
@@ -221,10 +236,21 @@ def test_divergent_loop_raises():
 
 @pytest.mark.parametrize(
     "field, value",
-    [("mass", 0.0), ("mass", -5.3), ("gain", float("nan")), ("damping", -1.0), ("Ts", 0.0),
-     ("Ts", -4e-4), ("resonance_hz", 2000.0), ("resonance_hz", -5.0),
-     ("resonance_damping", 1.5), ("delay_samples", -1), ("delay_samples", 1.5),
-     ("noise_std", -1e-9), ("disturbance_std", float("inf"))],
+    [
+        ("mass", 0.0),
+        ("mass", -5.3),
+        ("gain", float("nan")),
+        ("damping", -1.0),
+        ("Ts", 0.0),
+        ("Ts", -4e-4),
+        ("resonance_hz", 2000.0),
+        ("resonance_hz", -5.0),
+        ("resonance_damping", 1.5),
+        ("delay_samples", -1),
+        ("delay_samples", 1.5),
+        ("noise_std", -1e-9),
+        ("disturbance_std", float("inf")),
+    ],
 )
 def test_bad_machine_parameters_raise(field, value):
     with pytest.raises(ValueError, match=field) as info:

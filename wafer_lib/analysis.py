@@ -95,8 +95,10 @@ def loop_properties(plant: ct.LTI, controller: ct.LTI, n: int = 20000) -> LoopPr
     (127, 61, True)
     """
     if not plant.dt or plant.dt != controller.dt:
-        raise ValueError(f"plant and controller must be discrete with equal dt, got "
-                         f"{plant.dt!r} and {controller.dt!r}")
+        raise ValueError(
+            f"plant and controller must be discrete with equal dt, got "
+            f"{plant.dt!r} and {controller.dt!r}"
+        )
     f = frequency_grid(plant.dt, n)
     L = frequency_response(plant, f) * frequency_response(controller, f)
     mag = np.abs(L)

@@ -57,8 +57,17 @@ def nominal_bandwidth(model: NominalModelA | None = None) -> float:
 
 def trial_metrics(trial: Trial, scan_velocity: float, bandwidth: float) -> dict[str, float]:
     """Return paper A's metrics 1-7 of one trial (see :func:`paper_a_metrics`)."""
-    return paper_a_metrics(trial.t, trial.reference, trial.error, trial.u_fb, trial.u_ff,
-                           trial.phase, trial.Ts, scan_velocity, bandwidth)
+    return paper_a_metrics(
+        trial.t,
+        trial.reference,
+        trial.error,
+        trial.u_fb,
+        trial.u_ff,
+        trial.phase,
+        trial.Ts,
+        scan_velocity,
+        bandwidth,
+    )
 
 
 def mean_metrics(

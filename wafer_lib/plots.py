@@ -1,6 +1,8 @@
 """Plotting: one function per book figure, each returning a matplotlib Figure.
 
-Computation lives elsewhere; these functions take results (trajectories, trials, models) and
+Figures are made without pyplot (``matplotlib.figure.Figure``), so a notebook shows each one
+only where it glues or displays it, and nothing accumulates in pyplot's state. Computation
+lives elsewhere; these functions take results (trajectories, trials, models) and
 draw them. Block diagrams are in :mod:`wafer_lib.diagrams`.
 """
 
@@ -8,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -24,7 +25,8 @@ _PHASE_COLOURS = {"rest": "0.93", "acceleration": "#fde9c9", "scan": "#dcebf7"}
 
 def reference_figure(traj: Trajectory) -> Figure:
     """Paper A Fig 2: reference position, velocity and acceleration, phases shaded."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
+    fig = Figure(figsize=(8, 6.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
     signals = [
         (traj.position * 1e3, "position r (mm)"),
         (traj.velocity, "velocity (m/s)"),
@@ -52,9 +54,13 @@ def loop_bode_figure(model: NominalModelA) -> Figure:
     phases = [np.unwrap(np.angle(hp)), np.unwrap(np.angle(hc))]
     phases.append(phases[0] + phases[1])  # L's phase on the branch of P's and C's
     props = loop_properties(P, C)
-    fig, (am, ap) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
-    curves = [(hp, r"plant $P$ (m/V)", "C0"), (hc, r"PID $C$ (V/m)", "C1"),
-              (hl, r"open loop $L = PC$", "C2")]
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    am, ap = fig.subplots(2, 1, sharex=True)
+    curves = [
+        (hp, r"plant $P$ (m/V)", "C0"),
+        (hc, r"PID $C$ (V/m)", "C1"),
+        (hl, r"open loop $L = PC$", "C2"),
+    ]
     for (h, label, c), ph in zip(curves, phases, strict=True):
         am.loglog(f, np.abs(h), color=c, label=label)
         ap.semilogx(f, np.degrees(ph), color=c)
@@ -63,9 +69,15 @@ def loop_bode_figure(model: NominalModelA) -> Figure:
     for ax in (am, ap):
         ax.axvline(props.crossover_hz, color="C3", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
-    am.annotate(f"crossover {props.crossover_hz:.1f} Hz\nPM {props.phase_margin_deg:.1f}°, "
-                f"GM {props.gain_margin_db:.1f} dB", (props.crossover_hz, 1.0),
-                xytext=(10, 30), textcoords="offset points", fontsize=8, color="C3")
+    am.annotate(
+        f"crossover {props.crossover_hz:.1f} Hz\nPM {props.phase_margin_deg:.1f}°, "
+        f"GM {props.gain_margin_db:.1f} dB",
+        (props.crossover_hz, 1.0),
+        xytext=(10, 30),
+        textcoords="offset points",
+        fontsize=8,
+        color="C3",
+    )
     am.set_ylabel("magnitude")
     am.legend(fontsize=8)
     ap.set_ylabel("phase (deg)")
@@ -82,14 +94,19 @@ def sensitivity_figure(model: NominalModelA) -> Figure:
     S = 1.0 / (1.0 + L)
     T = L / (1.0 + L)
     props = loop_properties(P, C)
-    fig, ax = plt.subplots(figsize=(8, 3.8), layout="constrained")
+    fig = Figure(figsize=(8, 3.8), layout="constrained")
+    ax = fig.subplots()
     ax.semilogx(f, 20 * np.log10(np.abs(S)), label=r"$|S| = |1/(1+PC)|$")
     ax.semilogx(f, 20 * np.log10(np.abs(T)), label=r"$|T| = |PC/(1+PC)|$")
     ax.plot(props.peak_sensitivity_hz, props.peak_sensitivity_db, "o", color="C3")
-    ax.annotate(f"peak |S| {props.peak_sensitivity_db:.2f} dB at "
-                f"{props.peak_sensitivity_hz:.0f} Hz", (props.peak_sensitivity_hz,
-                props.peak_sensitivity_db), xytext=(-160, 10), textcoords="offset points",
-                fontsize=8, color="C3")
+    ax.annotate(
+        f"peak |S| {props.peak_sensitivity_db:.2f} dB at {props.peak_sensitivity_hz:.0f} Hz",
+        (props.peak_sensitivity_hz, props.peak_sensitivity_db),
+        xytext=(-160, 10),
+        textcoords="offset points",
+        fontsize=8,
+        color="C3",
+    )
     ax.set_ylim(-80, 10)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("magnitude (dB)")
@@ -109,7 +126,8 @@ def trial_figure(trials: Mapping[str, Trial], *, error_scale: float = 1e-6) -> F
         Unit of the error axis in metres (1e-6: micrometres).
     """
     unit = {1e-6: "um", 1e-9: "nm"}.get(error_scale, f"x{error_scale:g} m")
-    fig, (ae, au) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    ae, au = fig.subplots(2, 1, sharex=True)
     first = next(iter(trials.values()))
     for ax in (ae, au):
         _shade_phases(ax, first.t, first.phase)

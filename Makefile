@@ -1,0 +1,155 @@
+# Build graph of the project: environment -> papermill-executed notebooks -> Jupyter Book HTML,
+# plus lint, tests and nbval. Run `make help` for the targets; the README explains the flow.
+#
+# Every executed notebook build/executed/<name>.ipynb depends on its source notebooks/<name>.ipynb,
+# on every wafer_lib/*.py, on the environment stamp, on its papermill arguments (<name>_PARAMS)
+# and on any extra files listed in <name>_DEPS (for a notebook that reads other notebooks'
+# results, e.g. `comparison_DEPS := build/executed/stage_a.ipynb`). The book depends on all
+# executed notebooks, on book/ and on the local MathJax copy. Nothing else triggers a rebuild.
+
+SHELL := bash
+.SHELLFLAGS := -euo pipefail -c
+.DELETE_ON_ERROR:
+.SUFFIXES:
+MAKEFLAGS += --no-builtin-rules
+.DEFAULT_GOAL := help
+
+# --- environment -------------------------------------------------------------------------------
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+ENV_STAMP := $(VENV)/.environment.stamp
+PIP := $(BIN)/python -m pip --disable-pip-version-check --no-input
+
+# --- MathJax, served from the book itself so math typesets offline ------------------------------
+MATHJAX_VERSION := 3.2.2
+# sha256 of the npm registry tarball mathjax-3.2.2.tgz (its sha1 equals the registry's dist.shasum)
+MATHJAX_SHA256 := 1b9c0a1c44df864e915690558e72adb9cc5203360daefd385084ced3b6c64c09
+# Not under book/_static: Jupyter Book 1 adds every .js file below _static/ to every page. The
+# folder book/_vendor/ is the book's html_static_path (see book/_config.yml), copied to _static/.
+MATHJAX_DIR := book/_vendor/mathjax
+MATHJAX_STAMP := $(MATHJAX_DIR)/.mathjax-$(MATHJAX_VERSION)
+
+# --- notebooks ---------------------------------------------------------------------------------
+BUILD := build
+NOTEBOOKS := $(sort $(wildcard notebooks/*.ipynb))
+NAMES := $(patsubst notebooks/%.ipynb,%,$(NOTEBOOKS))
+EXECUTED := $(NAMES:%=$(BUILD)/executed/%.ipynb)
+LIB := $(sort $(wildcard wafer_lib/*.py))
+# Kernel environment for papermill and nbval alike (debugpy's frozen-modules notice is noise).
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+# Per-notebook papermill arguments for the book run (default: the notebook's own defaults), e.g.
+#   stage_a_PARAMS := -p scan_velocity 0.25
+# Per-notebook extra prerequisites, e.g.
+#   comparison_DEPS := $(BUILD)/executed/stage_a.ipynb
+
+# --- book --------------------------------------------------------------------------------------
+STAGE := $(BUILD)/src
+BOOK_OUT := $(BUILD)/book
+HTML_DIR := $(BOOK_OUT)/_build/html
+BOOK_STAMP := $(BOOK_OUT)/.built
+BOOK_SRC := $(shell find book -type f ! -path 'book/_vendor/*' ! -path 'book/_build/*' 2>/dev/null)
+
+LINT_PATHS := wafer_lib tests scripts notebooks
+
+.PHONY: help env book notebooks run lint unit check-html nbval test bench clean distclean FORCE
+
+help: ## List the targets with one-line descriptions
+	@grep -E '^[a-z][a-z-]*:.*## ' $(MAKEFILE_LIST) \
+	  | awk 'BEGIN {FS = ":.*## "} {printf "  make %-11s %s\n", $$1, $$2}'
+
+env: $(ENV_STAMP) ## Create/update .venv from environment.txt (+ editable wafer_lib)
+
+$(ENV_STAMP): environment.txt pyproject.toml
+	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); fi
+	@$(BIN)/python -c 'import sys; assert sys.version_info[:2] == (3, 11), sys.version'
+	$(PIP) install -q "$$(grep -E '^pip==' environment.txt)"
+	$(PIP) install -q -r environment.txt
+	$(PIP) install -q --no-deps --no-build-isolation -e .
+	@touch $@
+
+$(MATHJAX_STAMP):
+	rm -rf $(MATHJAX_DIR)
+	@tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	  ( cd "$$tmp" && npm pack --silent --no-update-notifier mathjax@$(MATHJAX_VERSION) >/dev/null ); \
+	  echo "$(MATHJAX_SHA256)  $$tmp/mathjax-$(MATHJAX_VERSION).tgz" | sha256sum --check --quiet; \
+	  tar -xzf "$$tmp/mathjax-$(MATHJAX_VERSION).tgz" -C "$$tmp"; \
+	  mkdir -p $(MATHJAX_DIR); cp -a "$$tmp/package/es5/." $(MATHJAX_DIR)/
+	@touch $@
+
+# Papermill arguments of one notebook, rewritten only when they change, so that editing
+# <name>_PARAMS reruns exactly that notebook. (.SECONDARY: make must not delete them.)
+.SECONDARY: $(NAMES:%=$(BUILD)/params/%.args)
+$(BUILD)/params/%.args: FORCE
+	@mkdir -p $(@D)
+	@printf '%s\n' '$($*_PARAMS)' > $@.tmp
+	@if cmp -s $@.tmp $@; then rm $@.tmp; else mv $@.tmp $@; fi
+
+# Execute one notebook. The kernel runs in build/executed/ (papermill --cwd), the directory nbval
+# later starts its kernel in (the notebook's own folder), so the relative output_dir
+# ../results/<name> resolves to build/results/<name> in both runs.
+.SECONDEXPANSION:
+$(BUILD)/executed/%.ipynb: notebooks/%.ipynb $(LIB) $(ENV_STAMP) $(BUILD)/params/%.args $$($$*_DEPS)
+	@mkdir -p $(@D)/.partial
+	rm -rf $(BUILD)/results/$* && mkdir -p $(BUILD)/results/$*
+	$(BIN)/papermill $< $(@D)/.partial/$*.ipynb --cwd $(@D) -k python3 --no-progress-bar \
+	  -r output_dir ../results/$* $($*_PARAMS)
+	mv $(@D)/.partial/$*.ipynb $@
+
+notebooks: $(EXECUTED) ## Execute every notebooks/*.ipynb that is out of date (build/executed/)
+
+book: $(BOOK_STAMP) ## Build the HTML book (strict) into build/book/_build/html/
+	@echo "book: $(HTML_DIR)/index.html"
+
+$(BOOK_STAMP): $(EXECUTED) $(BOOK_SRC) $(MATHJAX_STAMP) scripts/status_page.py $(ENV_STAMP)
+	rm -rf $(STAGE) $(HTML_DIR) && mkdir -p $(STAGE)
+	cp -a book/. $(STAGE)/
+	$(if $(EXECUTED),cp -a $(EXECUTED) $(STAGE)/)
+	$(BIN)/python scripts/status_page.py --output $(STAGE)/status.md $(EXECUTED)
+	$(BIN)/jupyter-book build $(STAGE) --path-output $(BOOK_OUT) --all -W -n --keep-going
+	@touch $@
+
+run: $(ENV_STAMP) ## Re-run one notebook: make run NB=stage_a PARAMS="-p scan_velocity 0.25"
+	@test -n "$(NB)" || { echo 'usage: make run NB=<name> PARAMS="-p <param> <value> ..."' >&2; exit 2; }
+	@test -f notebooks/$(NB).ipynb || { echo "no notebooks/$(NB).ipynb" >&2; exit 2; }
+	rm -rf $(BUILD)/runs/$(NB) && mkdir -p $(BUILD)/runs/$(NB)
+	$(BIN)/papermill notebooks/$(NB).ipynb $(BUILD)/runs/$(NB)/$(NB).ipynb --cwd $(BUILD)/runs/$(NB) \
+	  -k python3 --no-progress-bar -r output_dir . $(PARAMS)
+	@echo "run: $(BUILD)/runs/$(NB)/$(NB).ipynb, results in $(BUILD)/runs/$(NB)/ (metrics.json)"
+
+lint: $(ENV_STAMP) ## ruff check + ruff format --check on wafer_lib, tests, scripts, notebooks
+	$(BIN)/ruff check $(LINT_PATHS)
+	$(BIN)/ruff format --check $(LINT_PATHS)
+
+unit: $(ENV_STAMP) ## pytest: tests/ and wafer_lib doctests (warnings are errors)
+	$(BIN)/pytest -k 'not book_html'
+
+check-html: $(BOOK_STAMP) ## Repository tests of the built HTML (no remote assets, local MathJax)
+	WAFER_BOOK_HTML=$(HTML_DIR) $(BIN)/pytest tests/test_repository.py -k book_html
+
+# nbval re-executes each executed copy in its own folder (build/executed/, where papermill ran
+# it) and compares outputs after the sanitizers of tests/nbval_sanitize.cfg. The project's
+# filterwarnings=error stays on: nbval's deprecated spelling --sanitize-with would itself raise a
+# DeprecationWarning (an INTERNALERROR under "error"), so the current --nbval-sanitize-with is used.
+# The kernel is a separate process, so those filters never touch the notebooks' own code.
+nbval: $(EXECUTED) ## nbval: re-execute build/executed/*.ipynb and compare outputs
+ifeq ($(strip $(EXECUTED)),)
+	@echo "nbval: no notebooks in notebooks/"
+else
+	$(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
+	  $(EXECUTED)
+endif
+
+test: lint unit check-html nbval ## Everything CI runs: lint, unit tests, book + HTML checks, nbval
+
+bench: $(ENV_STAMP) ## Benchmarks (trial, ILC update) vs baselines; table + build/bench.json
+	$(BIN)/python scripts/bench.py --output $(BUILD)/bench.json
+
+clean: ## Remove build products (build/, the MathJax copy)
+	rm -rf $(BUILD) $(MATHJAX_DIR)
+	rmdir book/_vendor 2>/dev/null || true
+
+distclean: clean ## clean, and also remove .venv
+	rm -rf $(VENV)
+
+FORCE:

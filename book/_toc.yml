@@ -1,0 +1,18 @@
+# Table of contents (Jupyter Book 1). `stage_a` is the papermill-executed copy of
+# notebooks/stage_a.ipynb and `status` is written by scripts/status_page.py; both are placed
+# next to these files in build/src/ by `make book`.
+format: jb-book
+root: intro
+parts:
+  - caption: "Paper A: feedforward tuning for a wafer scanner"
+    numbered: true
+    chapters:
+      - file: stage_a
+  - caption: "Paper B: constrained IFT"
+    numbered: true
+    chapters:
+      - file: paper_b
+  - caption: Beyond the papers
+    numbered: true
+    chapters:
+      - file: status

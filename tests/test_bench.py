@@ -1,0 +1,35 @@
+"""The benchmarks' quick mode: they run, and the fast paths agree with the baselines.
+
+No timing is asserted here (timed tests fail on noisy machines); ``make bench`` measures.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "scripts" / "bench.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("bench", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_quick_bench_runs_and_fast_paths_agree(bench, tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert bench.main(["--quick", "--output", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for row in data["trial_rows"]:
+        # wafer_lib's trial against python-control, a plain Python loop and a compiled loop
+        assert set(row["agreement"]) == {"python", "floor", "control"}
+        assert max(row["agreement"].values()) < 1e-9
+    for row in data["ilc_rows"]:
+        assert row["relative_difference"] < 1e-9  # Riccati vs dense lifted solution
+    assert data["cpu_count"] >= 1
+    assert "trial_speedup_vs_control_2000" in data
+    assert "norm-optimal ILC update" in capsys.readouterr().out
