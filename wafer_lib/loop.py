@@ -15,11 +15,33 @@ There is no integration error: ``A_p, B_u, B_f`` are the exact zero-order-hold m
 ripple makes the loop nonlinear, so it cannot be run as one linear filter; the per-sample loop
 is compiled with numba (``cache=True``), which makes a 10,000-sample trial take a fraction
 of a millisecond once compiled (the stage_a chapter prints the measured time).
+
+Online feedforward laws
+-----------------------
+A method whose feedforward is computed *during* the trial from the signals the machine's
+controller sees (paper A's adaptive feedforward, Eqs 22-26) runs as an :class:`OnlineLaw`:
+a numba-compiled ``step`` called once per sample, after the controller has computed ``u_c``
+and before the command is applied,
+
+.. math::
+
+    u_{ff}[k] = \\mathrm{step}(p, s, k, r[k], y_m[k], u_c[k], u_f[k]), \\qquad
+    u[k] = u_c[k] + u_{ff}[k],
+
+where ``u_f[k]`` is the fixed feedforward passed to :func:`simulate_loop`, ``p`` the law's
+constant parameters and ``s`` its state (updated in place). The law sees what a real
+controller sees (reference, measured output, feedback effort, the fixed feedforward), never
+the plant state or the ripple. The trial records ``u_ff`` (so ``Trial.u`` is the applied
+command), the law's final state and, per sample, the first ``record`` entries of its state
+(e.g. the parameter estimates). Without a law the original kernel runs unchanged (same
+results bit for bit, same speed). The law kernel takes ``step`` as an argument, so numba
+compiles it once per process and per law (about a second; it cannot be cached on disk).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -28,7 +50,7 @@ from numpy.typing import NDArray
 from wafer_lib import _checks
 from wafer_lib.trajectory import Trajectory
 
-__all__ = ["SampledLoop", "Trial", "simulate_loop"]
+__all__ = ["SampledLoop", "Trial", "OnlineLaw", "simulate_loop"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +86,8 @@ class Trial:
     u_ff: NDArray[np.float64]  # feedforward effort u_f (V)
     phase: NDArray[np.str_]  # phase label per sample (trajectory.PHASES)
     Ts: float  # sampling time (s)
+    law_record: NDArray[np.float64] | None = field(default=None, repr=False)  # (N, record)
+    law_state: NDArray[np.float64] | None = field(default=None, repr=False)  # final law state
 
     @property
     def u(self) -> NDArray[np.float64]:
@@ -73,9 +97,39 @@ class Trial:
     def as_arrays(self) -> dict[str, NDArray]:
         """The signals as a dict of arrays, e.g. for ``numpy.savez``."""
         return {
-            "t": self.t, "reference": self.reference, "output": self.output,
-            "error": self.error, "u_fb": self.u_fb, "u_ff": self.u_ff, "phase": self.phase,
+            "t": self.t,
+            "reference": self.reference,
+            "output": self.output,
+            "error": self.error,
+            "u_fb": self.u_fb,
+            "u_ff": self.u_ff,
+            "phase": self.phase,
         }
+
+
+@dataclass(frozen=True)
+class OnlineLaw:
+    """A feedforward law computed sample by sample inside the compiled loop (see module doc).
+
+    ``step(params, state, k, r, y, u_c, u_f) -> u_ff`` must be a numba ``njit`` function of
+    float64 arrays ``params`` (read only) and ``state`` (updated in place), the sample index
+    ``k`` and the scalars of sample k; it returns the total non-feedback voltage ``u_ff[k]``.
+    """
+
+    step: Callable  # numba-compiled per-sample law (signature above)
+    params: NDArray[np.float64]  # constant parameters of the law, 1-D
+    state: NDArray[np.float64]  # initial state, 1-D (copied; the trial's run does not alter it)
+    record: int = 0  # leading state entries stored per sample in Trial.law_record
+
+    def __post_init__(self) -> None:
+        if not hasattr(self.step, "py_func"):
+            raise ValueError(f"step must be a numba njit function, got {self.step!r}")
+        _checks.finite_array("params", self.params)
+        s = _checks.finite_array("state", self.state)
+        if isinstance(self.record, bool) or not isinstance(self.record, (int, np.integer)):
+            raise ValueError(f"record must be an integer in [0, {s.size}], got {self.record!r}")
+        if not 0 <= self.record <= s.size:
+            raise ValueError(f"record must be an integer in [0, {s.size}], got {self.record!r}")
 
 
 def simulate_loop(
@@ -84,6 +138,8 @@ def simulate_loop(
     feedforward: NDArray[np.float64],
     noise: NDArray[np.float64],
     force: NDArray[np.float64],
+    *,
+    law: OnlineLaw | None = None,
 ) -> Trial:
     """Run one trial of ``loop`` and return the recorded signals.
 
@@ -99,25 +155,44 @@ def simulate_loop(
         Measurement noise added to the sensed position (m).
     force : ndarray, shape (N,)
         Non-repeating force disturbance added to the ripple (N), held over sample k.
+    law : OnlineLaw, optional
+        An online feedforward law run every sample (module doc); None runs the loop with the
+        fixed ``feedforward`` only.
 
     Returns
     -------
     Trial
-        The recorded signals; the loop starts at rest with zero states.
+        The recorded signals; the loop starts at rest with zero states. With a law,
+        ``u_ff`` is the law's output, ``law_record`` has shape (N, law.record) and
+        ``law_state`` is the law's state after the last sample.
     """
     r = _checks.finite_array("reference", reference.position)
     u_ff = _checks.finite_array("feedforward", feedforward)
     n = _checks.finite_array("noise", noise)
     f = _checks.finite_array("force", force)
     _checks.same_length(reference=r, feedforward=u_ff, noise=n, force=f)
-    y, e, u_fb = _run_kernel(loop, r, u_ff, n, f)
+    rec = state = None
+    if law is None:
+        y, e, u_fb = _run_kernel(loop, r, u_ff, n, f)
+    else:
+        y, e, u_fb, u_ff, rec, state = _run_kernel_law(loop, r, u_ff, n, f, law)
     bad = ~np.isfinite(y)
     if bad.any():
         raise FloatingPointError(
             f"the closed loop diverged: output non-finite from sample {np.flatnonzero(bad)[0]}"
         )
-    return Trial(reference.t.copy(), r.copy(), y, e, u_fb, u_ff.copy(), reference.phase.copy(),
-                 loop.Ts)
+    return Trial(
+        reference.t.copy(),
+        r.copy(),
+        y,
+        e,
+        u_fb,
+        u_ff.copy(),
+        reference.phase.copy(),
+        loop.Ts,
+        rec,
+        state,
+    )
 
 
 def _run_kernel(loop: SampledLoop, r, u_ff, noise, force):
@@ -126,22 +201,55 @@ def _run_kernel(loop: SampledLoop, r, u_ff, noise, force):
     e = np.empty(N)
     u_fb = np.empty(N)
     _kernel(
-        np.ascontiguousarray(loop.Ap), np.ascontiguousarray(loop.Bu),
-        np.ascontiguousarray(loop.Bf), np.ascontiguousarray(loop.Cy),
-        np.ascontiguousarray(loop.Cpos), np.ascontiguousarray(loop.Ac),
-        np.ascontiguousarray(loop.Bc), np.ascontiguousarray(loop.Cc), float(loop.Dc),
-        int(loop.delay), float(loop.ripple_wavenumber),
+        np.ascontiguousarray(loop.Ap),
+        np.ascontiguousarray(loop.Bu),
+        np.ascontiguousarray(loop.Bf),
+        np.ascontiguousarray(loop.Cy),
+        np.ascontiguousarray(loop.Cpos),
+        np.ascontiguousarray(loop.Ac),
+        np.ascontiguousarray(loop.Bc),
+        np.ascontiguousarray(loop.Cc),
+        float(loop.Dc),
+        int(loop.delay),
+        float(loop.ripple_wavenumber),
         np.ascontiguousarray(loop.ripple_cos, dtype=np.float64),
         np.ascontiguousarray(loop.ripple_sin, dtype=np.float64),
         bool(loop.ripple_current_dependent),
-        r, u_ff, noise, force, y, e, u_fb,
+        r,
+        u_ff,
+        noise,
+        force,
+        y,
+        e,
+        u_fb,
     )
     return y, e, u_fb
 
 
 @numba.njit(cache=True, fastmath=False)
-def _kernel(Ap, Bu, Bf, Cy, Cpos, Ac, Bc, Cc, Dc, delay, wn, rc, rs, current_dep,
-            r, u_ff, noise, force, y_out, e_out, ufb_out):  # pragma: no cover - compiled
+def _kernel(
+    Ap,
+    Bu,
+    Bf,
+    Cy,
+    Cpos,
+    Ac,
+    Bc,
+    Cc,
+    Dc,
+    delay,
+    wn,
+    rc,
+    rs,
+    current_dep,
+    r,
+    u_ff,
+    noise,
+    force,
+    y_out,
+    e_out,
+    ufb_out,
+):  # pragma: no cover - compiled
     n = Ap.shape[0]
     m = Ac.shape[0]
     H = rc.shape[0]
@@ -193,4 +301,132 @@ def _kernel(Ap, Bu, Bf, Cy, Cpos, Ac, Bc, Cc, Dc, delay, wn, rc, rs, current_dep
         y_out[k] = ym
         e_out[k] = ek
         ufb_out[k] = uc
+    return 0
+
+
+def _run_kernel_law(loop: SampledLoop, r, u_ff, noise, force, law: OnlineLaw):
+    N = r.size
+    y = np.empty(N)
+    e = np.empty(N)
+    u_fb = np.empty(N)
+    uff_out = np.empty(N)
+    state = np.array(law.state, dtype=np.float64, copy=True)
+    rec = np.empty((N, int(law.record)))
+    _kernel_law(
+        np.ascontiguousarray(loop.Ap),
+        np.ascontiguousarray(loop.Bu),
+        np.ascontiguousarray(loop.Bf),
+        np.ascontiguousarray(loop.Cy),
+        np.ascontiguousarray(loop.Cpos),
+        np.ascontiguousarray(loop.Ac),
+        np.ascontiguousarray(loop.Bc),
+        np.ascontiguousarray(loop.Cc),
+        float(loop.Dc),
+        int(loop.delay),
+        float(loop.ripple_wavenumber),
+        np.ascontiguousarray(loop.ripple_cos, dtype=np.float64),
+        np.ascontiguousarray(loop.ripple_sin, dtype=np.float64),
+        bool(loop.ripple_current_dependent),
+        r,
+        u_ff,
+        noise,
+        force,
+        y,
+        e,
+        u_fb,
+        law.step,
+        np.ascontiguousarray(law.params, dtype=np.float64),
+        state,
+        uff_out,
+        rec,
+    )
+    return y, e, u_fb, uff_out, rec, state
+
+
+@numba.njit(fastmath=False)
+def _kernel_law(
+    Ap,
+    Bu,
+    Bf,
+    Cy,
+    Cpos,
+    Ac,
+    Bc,
+    Cc,
+    Dc,
+    delay,
+    wn,
+    rc,
+    rs,
+    current_dep,
+    r,
+    u_ff,
+    noise,
+    force,
+    y_out,
+    e_out,
+    ufb_out,
+    step,
+    params,
+    state,
+    uff_out,
+    rec,
+):  # pragma: no cover - compiled
+    # The body of _kernel, with the law's output in place of u_ff[k] (not cached on disk:
+    # numba cannot cache a function that takes another compiled function as an argument).
+    n = Ap.shape[0]
+    m = Ac.shape[0]
+    H = rc.shape[0]
+    R = rec.shape[1]
+    xp = np.zeros(n)
+    xp_new = np.zeros(n)
+    xc = np.zeros(m)
+    xc_new = np.zeros(m)
+    buf = np.zeros(delay + 1)  # ring buffer of applied voltages
+    N = r.shape[0]
+    for k in range(N):
+        ym = noise[k]
+        pos = 0.0
+        for i in range(n):
+            ym += Cy[i] * xp[i]
+            pos += Cpos[i] * xp[i]
+        ek = r[k] - ym
+        uc = Dc * ek
+        for i in range(m):
+            uc += Cc[i] * xc[i]
+        for i in range(m):
+            acc = Bc[i] * ek
+            for j in range(m):
+                acc += Ac[i, j] * xc[j]
+            xc_new[i] = acc
+        for i in range(m):
+            xc[i] = xc_new[i]
+        uff = step(params, state, k, r[k], ym, uc, u_ff[k])
+        for i in range(R):
+            rec[k, i] = state[i]
+        buf[k % (delay + 1)] = uc + uff
+        ua = buf[(k + 1) % (delay + 1)] if k >= delay else 0.0
+        rip = 0.0
+        if H > 0:
+            c1 = np.cos(wn * pos)
+            s1 = np.sin(wn * pos)
+            ch = c1
+            sh = s1
+            for h in range(H):
+                rip += rc[h] * ch + rs[h] * sh
+                ch, sh = ch * c1 - sh * s1, sh * c1 + ch * s1
+        if current_dep:
+            rip *= ua
+        fk = rip + force[k]
+        for i in range(n):
+            acc = Bu[i] * ua + Bf[i] * fk
+            for j in range(n):
+                acc += Ap[i, j] * xp[j]
+            xp_new[i] = acc
+        for i in range(n):
+            xp[i] = xp_new[i]
+        y_out[k] = ym
+        e_out[k] = ek
+        ufb_out[k] = uc
+        uff_out[k] = uff
     return 0

@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wafer_lib import _checks
-from wafer_lib.loop import SampledLoop, Trial, simulate_loop
+from wafer_lib.loop import OnlineLaw, SampledLoop, Trial, simulate_loop
 from wafer_lib.pid import PIDParams, pid_discrete
 from wafer_lib.trajectory import Trajectory
 
@@ -162,8 +162,9 @@ class NominalModelA:
 
     def sensitivity(self) -> ct.StateSpace:
         """``S = 1 / (1 + P C)``, reference to error ``e = r - y``."""
-        return ct.feedback(ct.ss([], [], [], 1.0, self.Ts), self.plant_discrete()
-                           * self.controller_discrete())
+        return ct.feedback(
+            ct.ss([], [], [], 1.0, self.Ts), self.plant_discrete() * self.controller_discrete()
+        )
 
 
 class StageA:
@@ -202,6 +203,7 @@ class StageA:
         feedforward: NDArray[np.float64] | None = None,
         *,
         seed: int = 0,
+        online_law: OnlineLaw | None = None,
     ) -> Trial:
         """Run one closed-loop trial and return what the machine records.
 
@@ -214,6 +216,10 @@ class StageA:
         seed : int
             Seed of the generator drawing this trial's measurement noise and non-repeating
             disturbance (a different seed is a different, independent realisation).
+        online_law : OnlineLaw, optional
+            A feedforward law the machine's controller runs sample by sample (it sees r, the
+            measured y, u_c and the fixed feedforward; see :mod:`wafer_lib.loop`), e.g. paper
+            A's adaptive feedforward; None: the fixed feedforward only.
 
         Returns
         -------
@@ -221,18 +227,20 @@ class StageA:
             Time, reference, measured output, error, feedback and feedforward effort.
         """
         if not np.isclose(reference.Ts, self.Ts, rtol=1e-12, atol=0.0):
-            raise ValueError(f"reference.Ts must equal the machine's Ts={self.Ts}, "
-                             f"got {reference.Ts!r}")
+            raise ValueError(
+                f"reference.Ts must equal the machine's Ts={self.Ts}, got {reference.Ts!r}"
+            )
         n = reference.n
-        u_ff = np.zeros(n) if feedforward is None else _checks.finite_array(
-            "feedforward", feedforward)
+        u_ff = (
+            np.zeros(n) if feedforward is None else _checks.finite_array("feedforward", feedforward)
+        )
         _checks.same_length(reference=reference.position, feedforward=u_ff)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         rng = np.random.default_rng(seed)
         noise = self._params.noise_std * rng.standard_normal(n)
         force = self._params.disturbance_std * rng.standard_normal(n)
-        return simulate_loop(self._loop, reference, u_ff, noise, force)
+        return simulate_loop(self._loop, reference, u_ff, noise, force, law=online_law)
 
 
 def comparison_machine() -> StageAParams:
@@ -257,8 +265,14 @@ def comparison_machine() -> StageAParams:
     >>> comparison_machine().delay_samples
     1
     """
-    return StageAParams(mass=5.6, damping=6.5, gain=11.2, resonance_hz=900.0,
-                        resonance_damping=0.03, delay_samples=1)
+    return StageAParams(
+        mass=5.6,
+        damping=6.5,
+        gain=11.2,
+        resonance_hz=900.0,
+        resonance_damping=0.03,
+        delay_samples=1,
+    )
 
 
 def nominal_feedforward(model: NominalModelA, reference: Trajectory) -> NDArray[np.float64]:
@@ -319,8 +333,9 @@ def ripple_force(ripple: RippleParams, position: NDArray, voltage: NDArray) -> N
     u = np.asarray(voltage, dtype=float)
     w = 2.0 * np.pi / ripple.pitch
     total = np.zeros(np.broadcast(y, u).shape)
-    for k, (a, b) in enumerate(zip(ripple.cos_amplitudes, ripple.sin_amplitudes, strict=True),
-                               start=1):
+    for k, (a, b) in enumerate(
+        zip(ripple.cos_amplitudes, ripple.sin_amplitudes, strict=True), start=1
+    ):
         total = total + a * np.cos(k * w * y) + b * np.sin(k * w * y)
     return u * total if ripple.current_dependent else total
 
@@ -349,9 +364,14 @@ def _build_loop(p: StageAParams, controller: PIDParams) -> SampledLoop:
     position_row[0] = 1.0  # the rigid-body position sets the ripple phase
     cd = pid_discrete(controller, p.Ts)
     return SampledLoop(
-        Ap=np.asarray(plant.A), Bu=np.asarray(plant.B[:, 0]), Bf=np.asarray(plant.B[:, 1]),
-        Cy=np.asarray(plant.C[0]), Cpos=position_row,
-        Ac=np.asarray(cd.A), Bc=np.asarray(cd.B[:, 0]), Cc=np.asarray(cd.C[0]),
+        Ap=np.asarray(plant.A),
+        Bu=np.asarray(plant.B[:, 0]),
+        Bf=np.asarray(plant.B[:, 1]),
+        Cy=np.asarray(plant.C[0]),
+        Cpos=position_row,
+        Ac=np.asarray(cd.A),
+        Bc=np.asarray(cd.B[:, 0]),
+        Cc=np.asarray(cd.C[0]),
         Dc=float(cd.D[0, 0]),
         delay=p.delay_samples,
         ripple_wavenumber=2.0 * np.pi / p.ripple.pitch,
