@@ -8,6 +8,7 @@ parts:
     numbered: true
     chapters:
       - file: stage_a
+      - file: ilc
       - file: ift_feedforward
       - file: adaptive_feedforward
   - caption: "Paper B: constrained IFT"
