@@ -43,6 +43,10 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # Per-notebook extra prerequisites, e.g.
 #   comparison_DEPS := $(BUILD)/executed/stage_a.ipynb
 
+# The comparison chapter reads the three paper A method runs' results.
+comparison_DEPS := $(BUILD)/executed/ilc.ipynb $(BUILD)/executed/ift_feedforward.ipynb \
+  $(BUILD)/executed/adaptive_feedforward.ipynb
+
 # --- book --------------------------------------------------------------------------------------
 STAGE := $(BUILD)/src
 BOOK_OUT := $(BUILD)/book

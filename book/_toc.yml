@@ -11,6 +11,7 @@ parts:
       - file: ilc
       - file: ift_feedforward
       - file: adaptive_feedforward
+      - file: comparison
   - caption: "Paper B: constrained IFT"
     numbered: true
     chapters:

@@ -8,7 +8,7 @@ draw them. Block diagrams are in :mod:`wafer_lib.diagrams`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -18,7 +18,15 @@ from wafer_lib.loop import Trial
 from wafer_lib.stage_a import NominalModelA
 from wafer_lib.trajectory import PHASES, Trajectory
 
-__all__ = ["reference_figure", "loop_bode_figure", "sensitivity_figure", "trial_figure"]
+__all__ = [
+    "reference_figure",
+    "loop_bode_figure",
+    "sensitivity_figure",
+    "trial_figure",
+    "comparison_error_figure",
+    "comparison_effort_figure",
+    "sweep_figure",
+]
 
 _PHASE_COLOURS = {"rest": "0.93", "acceleration": "#fde9c9", "scan": "#dcebf7"}
 
@@ -156,3 +164,64 @@ def _phase_handles():
     from matplotlib.patches import Patch
 
     return [Patch(color=_PHASE_COLOURS[p], label=p) for p in PHASES]
+
+
+def comparison_error_figure(trials: Mapping[str, Trial], *, scan_only: bool = False) -> Figure:
+    """Paper A Fig 6 (whole trial) or Fig 7 (``scan_only``): the methods' tracking errors."""
+    first = next(iter(trials.values()))
+    fig = Figure(figsize=(8, 3.8), layout="constrained")
+    ax = fig.subplots()
+    sel = first.phase == "scan" if scan_only else np.ones(first.t.size, dtype=bool)
+    _shade_phases(ax, first.t[sel], first.phase[sel])
+    for i, (label, tr) in enumerate(trials.items()):
+        ax.plot(tr.t[sel], tr.error[sel] * 1e9, color=f"C{i}", lw=0.9, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("error e = r - y (nm)")
+    ax.set_title("scan phase" if scan_only else "whole trial", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def comparison_effort_figure(trials: Mapping[str, Trial]) -> Figure:
+    """Paper A Fig 8: each method's feedforward effort, and its deviation from the nominal one.
+
+    The lower panel subtracts the first trial's feedforward (the nominal model's, when it is
+    passed first) so that the high-frequency content that distinguishes the methods shows.
+    """
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    au, ad = fig.subplots(2, 1, sharex=True)
+    first = next(iter(trials.values()))
+    for ax in (au, ad):
+        _shade_phases(ax, first.t, first.phase)
+        ax.grid(alpha=0.3)
+    for i, (label, tr) in enumerate(trials.items()):
+        au.plot(tr.t, tr.u_ff, color=f"C{i}", lw=0.9, label=label)
+        ad.plot(tr.t, (tr.u_ff - first.u_ff) * 1e3, color=f"C{i}", lw=0.9, label=label)
+    au.set_ylabel("feedforward $u_f$ (V)")
+    ad.set_ylabel(f"$u_f$ minus {next(iter(trials))} (mV)")
+    ad.set_xlabel("time (s)")
+    au.legend(fontsize=8)
+    return fig
+
+
+def sweep_figure(
+    levels: Sequence[float],
+    values: Mapping[str, Sequence[float]],
+    *,
+    xlabel: str,
+    ylabel: str,
+) -> Figure:
+    """One metric of each method against a swept parameter (log y axis)."""
+    fig = Figure(figsize=(6.5, 3.6), layout="constrained")
+    ax = fig.subplots()
+    for i, (label, vals) in enumerate(values.items()):
+        v = np.asarray(vals, dtype=float)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"values[{label!r}] must be finite to be plotted")
+        ax.semilogy(levels, v, "o-", color=f"C{i}", label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig
