@@ -100,6 +100,21 @@ $(BUILD)/executed/%.ipynb: notebooks/%.ipynb $(LIB) $(ENV_STAMP) $(BUILD)/params
 	  -r output_dir ../results/$* $($*_PARAMS)
 	mv $(@D)/.partial/$*.ipynb $@
 
+# Paper B's Fig 8 compares IFT without and with the constraint: the same notebook runs a
+# second time with constrained=False (nbval checks both; the book shows the constrained run,
+# whose figures carry the same labels).
+CIFT_UNCONSTRAINED := $(BUILD)/executed/constrained_ift_unconstrained.ipynb
+ifneq ($(wildcard notebooks/constrained_ift.ipynb),)
+EXECUTED += $(CIFT_UNCONSTRAINED)
+endif
+$(CIFT_UNCONSTRAINED): notebooks/constrained_ift.ipynb $(LIB) $(ENV_STAMP)
+	@mkdir -p $(@D)/.partial
+	rm -rf $(BUILD)/results/constrained_ift_unconstrained
+	mkdir -p $(BUILD)/results/constrained_ift_unconstrained
+	$(BIN)/papermill $< $(@D)/.partial/$(@F) --cwd $(@D) -k python3 --no-progress-bar \
+	  -r output_dir ../results/constrained_ift_unconstrained -p constrained False
+	mv $(@D)/.partial/$(@F) $@
+
 notebooks: $(EXECUTED) ## Execute every notebooks/*.ipynb that is out of date (build/executed/)
 
 book: $(BOOK_STAMP) ## Build the HTML book (strict) into build/book/_build/html/

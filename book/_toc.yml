@@ -16,6 +16,7 @@ parts:
     numbered: true
     chapters:
       - file: paper_b
+      - file: constrained_ift
   - caption: Beyond the papers
     numbered: true
     chapters:

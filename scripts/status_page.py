@@ -14,6 +14,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -76,9 +77,16 @@ def notebook_status(path: Path) -> dict:
     }
 
 
-def status_page_text(paths: list[Path]) -> str:
-    """Return the Markdown text of the status page for the executed notebooks ``paths``."""
+def status_page_text(paths: list[Path], pages: set[str] | None = None) -> str:
+    """Return the Markdown text of the status page for the executed notebooks ``paths``.
+
+    ``pages`` are the book's page names (from ``_toc.yml``); a notebook among them is linked,
+    any other (a second run of a notebook with other parameters) is only named. ``None``
+    links every notebook.
+    """
     rows = [notebook_status(p) for p in sorted(paths)]
+    for r in rows:
+        r["in_toc"] = pages is None or r["name"] in pages
     lines = [
         "# Build status",
         "",
@@ -96,7 +104,8 @@ def status_page_text(paths: list[Path]) -> str:
         for r in rows:
             duration = "" if r["duration"] is None else f"{r['duration']:.1f}"
             started = (r["start_time"] or "").replace("T", " ")[:19]
-            link = f"{{doc}}`{r['name']} <{r['name']}>`"
+            # A run that is not a page of the book (a second parameter set) is named only.
+            link = f"{{doc}}`{r['name']} <{r['name']}>`" if r["in_toc"] else f"`{r['name']}`"
             lines.append(f"| {link} | {r['state']} | {duration} | {started} |")
         total = sum(r["duration"] or 0.0 for r in rows)
         lines += ["", f"Total notebook run time: {total:.1f} s.", "", "## Parameters", ""]
@@ -135,7 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("notebooks", type=Path, nargs="*", help="executed notebooks")
     args = parser.parse_args(argv)
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(status_page_text(args.notebooks), encoding="utf-8")
+    toc = args.output.parent / "_toc.yml"
+    pages = None
+    if toc.exists():
+        pages = set(re.findall(r"file:\s*([^\s#]+)", toc.read_text(encoding="utf-8")))
+    args.output.write_text(status_page_text(args.notebooks, pages), encoding="utf-8")
     return 0
 
 

@@ -51,6 +51,13 @@ acceleration and the first 250 scan samples (``N = 500``). The feedforward is th
 feedforward ``u_ff = m_nom a(t + t_adv)`` with delay compensation (Remark 1). With Table I,
 the default machine and a seed-0 disturbance, a sample-exact loop gives an error of 2.7 nm RMS
 in the window (1.9 nm without the disturbance).
+
+The machine. :class:`StageB` answers experiments as the real stage would (Fig 2): given a
+controller, and optionally the auxiliary input ``w`` (IFT) or a force ``d`` at the plant
+input (identification, :meth:`StageB.run_excited`), it returns the logged ``e``, ``u`` and
+``y_m`` (:class:`StageBRecord`), with a fresh disturbance per experiment from its seed. It
+also keeps its own safety record: how many experiments ran with a truly unstable loop
+(:attr:`StageB.unstable_experiments`) and how many tripped its error guard.
 """
 
 from __future__ import annotations
@@ -59,12 +66,19 @@ import math
 from dataclasses import dataclass
 
 import control as ct
+import numba
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 
 from wafer_lib import _checks
-from wafer_lib.notch_pid import NotchPIDParams, cascade_frf, cascade_statespace, controller_cascade
+from wafer_lib.notch_pid import (
+    DeltaCascade,
+    NotchPIDParams,
+    cascade_frf,
+    cascade_statespace,
+    controller_cascade,
+)
 from wafer_lib.trajectory import ScanProfile, Trajectory, profile_at, scan_trajectory
 
 __all__ = [
@@ -89,6 +103,8 @@ __all__ = [
     "scan_reference",
     "error_window",
     "mass_feedforward",
+    "StageBRecord",
+    "StageB",
 ]
 
 #: Sensitivity bound of paper B (Figs 7-8): 9.5 dB up to 1.05 kHz ...
@@ -645,6 +661,245 @@ def mass_feedforward(
     return m * acc
 
 
+@dataclass(frozen=True)
+class StageBRecord:
+    """One experiment as the machine's data logger records it (SI units, shapes (n,))."""
+
+    e: NDArray[np.float64]  # servo error e = r - w - y_m over the whole record (m)
+    u: NDArray[np.float64]  # plant input force u = C_fb e + u_ff + d (N)
+    y: NDArray[np.float64]  # measured output y_m = y + v (m), what the interferometer reads
+    window: NDArray[np.bool_]  # cost window of Remark 5 (all True for run_excited)
+    Ts: float  # sampling time T (s)
+    tripped: bool  # the safety stop fired: |e| exceeded the machine's error limit
+    trip_index: int  # sample at which it fired, -1 if it did not
+
+    @property
+    def error(self) -> NDArray[np.float64]:
+        """The error in the cost window, ``e[window]`` (m), shape (N,) (N = 500 by default)."""
+        return self.e[self.window]
+
+    @property
+    def n(self) -> int:
+        """Number of samples in the record."""
+        return int(self.e.size)
+
+
+class StageB:
+    """The simulated short-stroke stage answering experiments (Fig 2), exact discrete time.
+
+    Parameters
+    ----------
+    params : StageBParams, optional
+        The true machine; defaults if omitted. Methods must not read it (DESIGN-NOTES: the
+        machine is one world, the methods another); they read only records and the counters.
+    reference : Trajectory, optional
+        The point-to-point move r of every :meth:`run`; :func:`scan_reference` if omitted.
+    feedforward : array_like, shape (n,), optional
+        The fixed feedforward force u_ff (N) (Remark 1: C_ff is not tuned);
+        :func:`mass_feedforward` of the reference with the nominal 17.7 kg if omitted.
+    window : array_like of bool, shape (n,), optional
+        The cost window; :func:`error_window` (250 + 250 samples, Remark 5) if omitted.
+    error_limit : float
+        Safety stop (m): when |e| exceeds it the amplifier is switched off and the run ends,
+        as a real stage's error guard does. 1 mm by default, far above any stable run's
+        error (nm) and far below overflow.
+
+    Attributes
+    ----------
+    experiments : int
+        Experiments run so far (both kinds).
+    unstable_experiments : int
+        Experiments whose TRUE closed loop (plant and controller poles, no minreal) had a
+        pole on or outside the unit circle: the machine's own safety record. A tuning
+        method may read this count (to report it) but never uses the plant to compute it.
+    tripped_experiments : int
+        Experiments stopped by the error guard.
+
+    Notes
+    -----
+    Each sample ``k`` (Fig 2; the plant :func:`plant_discrete` has no feedthrough):
+
+    .. math::
+
+        y_m[k] = C_p x_p[k] + v[k],\\quad e[k] = r[k] - w[k] - y_m[k],\\quad
+        u[k] = C_{fb}(\\delta)\\,e[k] + u_{ff}[k] + d[k],\\quad
+        x_p[k+1] = A_p x_p[k] + B_p u[k],
+
+    with the controller run sample by sample as the delta-form cascade of
+    :func:`wafer_lib.notch_pid.controller_cascade` (Remark 3): the same recursion as
+    :func:`wafer_lib.notch_pid.cascade_filter`, compiled with numba, so the closed loop is
+    exact in discrete time (no minreal, no ODE solver). Plant and controller start at rest
+    and ``v`` is drawn fresh for every experiment from its seed by
+    :func:`output_disturbance` (Sec. III-B: disturbances uncorrelated between experiments).
+    Against an independent loop in python-control's shift-form state space
+    (``tests/test_stage_b_machine.py``) the error agrees to 7e-18 m (7e-9 nm; the rounding
+    of ``r - y_m`` with ``r`` about 2 cm), and ``u - u_ff - d`` equals
+    :func:`~wafer_lib.notch_pid.cascade_filter` of ``e`` exactly. A 1500-sample run takes
+    about 0.3 ms, 0.6 ms with a new controller (the true-pole check, an eigenvalue problem
+    of order 30, is cached for a repeated controller), after a one-off numba compilation
+    (cached on disk).
+
+    The safety record: before each run the machine computes the true closed-loop poles
+    (the same matrices as :func:`closed_loop_poles`, no minreal) and counts the run in
+    :attr:`unstable_experiments` if any has ``|z| >= 1``; the run itself still happens (an
+    unstable loop diverges until the error guard trips, and the record stays finite: after
+    a trip ``e`` and ``y`` hold their last values and ``u`` is zero).
+
+    Examples
+    --------
+    >>> machine = StageB()
+    >>> rec = machine.run(NotchPIDParams(), seed=0)
+    >>> rec.n, rec.error.size, machine.experiments, machine.unstable_experiments
+    (1000, 500, 1, 0)
+    >>> print(f"{np.sqrt(np.mean(rec.error ** 2)) * 1e9:.1f} nm RMS")
+    2.7 nm RMS
+    """
+
+    def __init__(
+        self,
+        params: StageBParams | None = None,
+        reference: Trajectory | None = None,
+        feedforward: ArrayLike | None = None,
+        window: ArrayLike | None = None,
+        *,
+        error_limit: float = 1e-3,
+    ) -> None:
+        self.params = StageBParams() if params is None else params
+        if not isinstance(self.params, StageBParams):
+            raise ValueError(f"params must be a StageBParams, got {self.params!r}")
+        self.reference = scan_reference() if reference is None else reference
+        if not isinstance(self.reference, Trajectory):
+            raise ValueError(f"reference must be a Trajectory, got {self.reference!r}")
+        if not math.isclose(self.reference.Ts, self.params.Ts):
+            raise ValueError(
+                f"reference.Ts must equal params.Ts = {self.params.Ts}, got {self.reference.Ts!r}"
+            )
+        n = self.reference.n
+        uff = mass_feedforward(self.reference) if feedforward is None else feedforward
+        self.feedforward = _checks.finite_array("feedforward", uff)
+        win = error_window(self.reference) if window is None else np.asarray(window)
+        if win.dtype != np.bool_ or win.ndim != 1:
+            raise ValueError(f"window must be a 1-D boolean mask, got dtype {win.dtype}")
+        self.window = win
+        _checks.same_length(reference=self.reference.position, feedforward=self.feedforward)
+        _checks.same_length(reference=self.reference.position, window=self.window)
+        self.error_limit = _checks.positive("error_limit", error_limit)
+        P = plant_discrete(self.params)
+        self._Ap = np.ascontiguousarray(P.A, dtype=float)
+        self._Bp = np.ascontiguousarray(P.B[:, 0], dtype=float)
+        self._Cp = np.ascontiguousarray(P.C[0, :], dtype=float)
+        self._r = np.ascontiguousarray(self.reference.position, dtype=float)
+        self._n = n
+        self.experiments = 0
+        self.unstable_experiments = 0
+        self.tripped_experiments = 0
+        self._last_stability: tuple[DeltaCascade | None, bool] = (None, True)
+
+    @property
+    def Ts(self) -> float:
+        """Sampling time T (s)."""
+        return self.params.Ts
+
+    @property
+    def n(self) -> int:
+        """Samples in one move experiment."""
+        return self._n
+
+    def run(
+        self,
+        controller: NotchPIDParams | DeltaCascade,
+        w: ArrayLike | None = None,
+        *,
+        seed: int | np.random.SeedSequence | np.random.Generator,
+        d: ArrayLike | None = None,
+    ) -> StageBRecord:
+        """Run one move experiment: reference r, feedforward u_ff, auxiliary input w (Fig 2).
+
+        Parameters
+        ----------
+        controller : NotchPIDParams or DeltaCascade
+            The feedback controller to apply (realised with
+            :func:`wafer_lib.notch_pid.controller_cascade` at the machine's T).
+        w : array_like, shape (n,), optional
+            Auxiliary input, ``e = r - w - y_m`` (IFT experiment II uses ``w = e_I``);
+            zero if omitted.
+        seed : int, SeedSequence or Generator
+            Seeds this experiment's disturbance v (pump phases, noise, drift).
+        d : array_like, shape (n,), optional
+            Extra force added at the plant input (N); zero if omitted.
+
+        Returns
+        -------
+        StageBRecord
+        """
+        zero = np.zeros(self._n)
+        wv = zero if w is None else _checks.finite_array("w", w)
+        dv = zero if d is None else _checks.finite_array("d", d)
+        _checks.same_length(reference=self._r, w=wv, d=dv)
+        return self._experiment(controller, self._r, wv, self.feedforward, dv, seed, self.window)
+
+    def run_excited(
+        self,
+        controller: NotchPIDParams | DeltaCascade,
+        d: ArrayLike,
+        *,
+        seed: int | np.random.SeedSequence | np.random.Generator,
+    ) -> StageBRecord:
+        """Run one identification experiment at standstill: r = w = u_ff = 0, force d added.
+
+        Parameters
+        ----------
+        controller : NotchPIDParams or DeltaCascade
+            The feedback controller closing the loop.
+        d : array_like, shape (n_d,)
+            Excitation force at the plant input (N); sets the record length.
+        seed : int, SeedSequence or Generator
+            Seeds this experiment's disturbance v.
+
+        Returns
+        -------
+        StageBRecord
+            ``window`` is all True.
+        """
+        dv = _checks.finite_array("d", d)
+        zero = np.zeros(dv.size)
+        return self._experiment(
+            controller, zero, zero, zero, dv, seed, np.ones(dv.size, dtype=bool)
+        )
+
+    def _experiment(self, controller, r, w, uff, d, seed, window) -> StageBRecord:
+        cas = _as_cascade(controller, self.params.Ts)
+        rng = np.random.default_rng(seed)
+        v = output_disturbance(self.params, r.size, rng)
+        gain, cb, ca, order = _cascade_arrays(cas)
+        e = np.empty(r.size)
+        u = np.empty(r.size)
+        y = np.empty(r.size)
+        trip = _loop_kernel(
+            self._Ap, self._Bp, self._Cp, gain, cb, ca, order, cas.T,
+            r, w, v, uff, d, self.error_limit, e, u, y,
+        )  # fmt: skip
+        self.experiments += 1
+        if not self._loop_is_stable(cas):
+            self.unstable_experiments += 1
+        if trip >= 0:
+            self.tripped_experiments += 1
+        return StageBRecord(
+            e=e, u=u, y=y, window=window, Ts=self.params.Ts, tripped=trip >= 0, trip_index=trip
+        )
+
+    def _loop_is_stable(self, cas: DeltaCascade) -> bool:
+        if self._last_stability[0] == cas:  # IFT runs one controller three times
+            return self._last_stability[1]
+        Ac, Bc, Cc, Dc = _cascade_shift_ss(cas)
+        Ap, Bp, Cp = self._Ap, self._Bp[:, None], self._Cp[None, :]
+        # u = Cc xc + Dc e, e = -Cp xp (r = w = v = 0; the plant has no feedthrough)
+        Acl = np.block([[Ap - Dc * (Bp @ Cp), Bp @ Cc], [-Bc @ Cp, Ac]])
+        stable = bool(np.abs(np.linalg.eigvals(Acl)).max() < 1.0)
+        self._last_stability = (cas, stable)
+        return stable
+
+
 # ----------------------------------------------------------------------------- private
 
 
@@ -692,3 +947,109 @@ def _sampled_parts(p: StageBParams):
     G1 = np.concatenate([q[2] for q in parts])
     C = np.tile([1.0, 0.0], len(parts))
     return Phi, G0, G1, C, d, theta > 0.0
+
+
+def _as_cascade(controller, T: float) -> DeltaCascade:
+    if isinstance(controller, DeltaCascade):
+        if not math.isclose(controller.T, T):
+            raise ValueError(
+                f"controller.T must equal the machine's Ts = {T}, got {controller.T!r}"
+            )
+        return controller
+    if isinstance(controller, NotchPIDParams):
+        return controller_cascade(controller, T)
+    raise ValueError(f"controller must be a NotchPIDParams or DeltaCascade, got {controller!r}")
+
+
+def _cascade_arrays(cas: DeltaCascade):
+    ns = len(cas.num)
+    cb = np.zeros((max(ns, 1), 3))
+    ca = np.zeros((max(ns, 1), 3))
+    order = np.zeros(max(ns, 1), dtype=np.int64)
+    for j, (b, a) in enumerate(zip(cas.num, cas.den, strict=True)):
+        cb[j, : len(b)] = b
+        ca[j, : len(a)] = a
+        order[j] = len(a) - 1
+    if ns == 0:  # a pure gain: one order-0 unit section
+        cb[0, 0] = 1.0
+    return float(cas.gain), cb, ca, order
+
+
+def _cascade_shift_ss(cas: DeltaCascade):
+    """Shift-form (A, B, C, D) of exactly the recursion of :func:`_delta_cascade_step`."""
+    A = np.zeros((0, 0))
+    B = np.zeros((0, 1))
+    C = np.zeros((1, 0))
+    D = float(cas.gain)
+    T = cas.T
+    for b, a in zip(cas.num, cas.den, strict=True):
+        o = len(a) - 1
+        if o == 0:
+            As, Bs, Cs, Ds = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), b[0]
+        else:
+            As = np.eye(o)
+            As[:, 0] -= T * np.asarray(a[1:])
+            if o == 2:
+                As[0, 1] += T
+            Bs = T * (np.asarray(b[1:]) - np.asarray(a[1:]) * b[0]).reshape(o, 1)
+            Cs = np.zeros((1, o))
+            Cs[0, 0] = 1.0
+            Ds = b[0]
+        A = np.block([[A, np.zeros((A.shape[0], o))], [Bs @ C, As]])
+        B = np.vstack([B, Bs * D])
+        C = np.hstack([Ds * C, Cs])
+        D = Ds * D
+    return A, B, C, D
+
+
+@numba.njit(cache=True, fastmath=False)
+def _delta_cascade_step(x, gain, cb, ca, order, T, s):  # pragma: no cover - compiled
+    """One sample of the delta-form cascade (transposed direct form, delta^-1 integrators)."""
+    x = gain * x
+    for j in range(order.shape[0]):
+        o = order[j]
+        if o == 0:
+            x = cb[j, 0] * x
+        elif o == 1:
+            yk = cb[j, 0] * x + s[j, 0]
+            s[j, 0] += T * (cb[j, 1] * x - ca[j, 1] * yk)
+            x = yk
+        else:
+            yk = cb[j, 0] * x + s[j, 0]
+            s[j, 0] += T * (cb[j, 1] * x - ca[j, 1] * yk + s[j, 1])
+            s[j, 1] += T * (cb[j, 2] * x - ca[j, 2] * yk)
+            x = yk
+    return x
+
+
+@numba.njit(cache=True, fastmath=False)
+def _loop_kernel(Ap, Bp, Cp, gain, cb, ca, order, T, r, w, v, uff, d, limit, e_out, u_out, y_out):
+    """The closed loop of Fig 2, sample by sample; returns the trip index or -1."""
+    n = Ap.shape[0]
+    xp = np.zeros(n)
+    xn = np.zeros(n)
+    s = np.zeros((order.shape[0], 2))
+    N = r.shape[0]
+    for k in range(N):
+        ym = v[k]
+        for i in range(n):
+            ym += Cp[i] * xp[i]
+        ek = r[k] - w[k] - ym
+        if not abs(ek) <= limit:  # also catches NaN
+            for j in range(k, N):  # amplifier off; the logger holds the last readings
+                e_out[j] = e_out[k - 1] if k > 0 else 0.0
+                y_out[j] = y_out[k - 1] if k > 0 else 0.0
+                u_out[j] = 0.0
+            return k
+        uk = _delta_cascade_step(ek, gain, cb, ca, order, T, s) + uff[k] + d[k]
+        e_out[k] = ek
+        u_out[k] = uk
+        y_out[k] = ym
+        for i in range(n):
+            acc = Bp[i] * uk
+            for j in range(n):
+                acc += Ap[i, j] * xp[j]
+            xn[i] = acc
+        for i in range(n):
+            xp[i] = xn[i]
+    return -1

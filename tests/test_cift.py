@@ -1,0 +1,291 @@
+"""Tests of wafer_lib.cift: the FRF penalty (paper B Eqs 21-30), step rule, safety invariant."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from wafer_lib import cift, frf, ift
+from wafer_lib.notch_pid import (
+    NotchPIDParams,
+    cascade_frf,
+    controller_cascade,
+    params_from_rho,
+    rho_from_params,
+)
+from wafer_lib.stage_b import (
+    StageB,
+    closed_loop_poles,
+    design_grid,
+    loop_figures,
+    plant_frf,
+    sensitivity_bound_db,
+)
+
+RHO0 = rho_from_params()
+
+
+def _dense_g(P, f, rho):
+    """Independent Eq (22): one controller, explicit loop over the grid, dB by hand."""
+    C = cascade_frf(controller_cascade(params_from_rho(rho)), f)
+    best = -math.inf
+    for k in range(f.size):
+        s_db = 20.0 * math.log10(1.0 / abs(1.0 + P[k] * C[k]))
+        bound = 9.5 if f[k] <= 1050.0 else 2.5  # S_b of paper B, Figs 7-8
+        best = max(best, s_db - bound)
+    return best
+
+
+def test_notch_pid_frfs_equals_cascade_frf_for_random_rhos():
+    rng = np.random.default_rng(0)
+    f = np.linspace(1.0, 4999.0, 300)
+    R = RHO0 * (1.0 + 0.1 * rng.uniform(-1, 1, size=(6, RHO0.size)))
+    C = cift.notch_pid_frfs(R, f)
+    for k in range(6):
+        assert_allclose(C[k], cascade_frf(controller_cascade(params_from_rho(R[k])), f), rtol=1e-12)
+
+
+def test_g_matches_dense_computation_and_stage_b_bound_margin():
+    f = design_grid(1e-4, 2.0)
+    P = plant_frf(None, f)
+    b = sensitivity_bound_db(f)
+    for scale in (1.0, 1.05):
+        rho = RHO0 * np.r_[scale, np.ones(12)]
+        g = float(cift.constraint_g_db(P, cift.notch_pid_frfs(rho, f), b))
+        assert_allclose(g, _dense_g(P, f, rho), atol=1e-10)
+    # stage_b.loop_figures computes max(|S| - S_b) independently (true plant, 0.25 Hz grid)
+    fd = design_grid()
+    g0 = float(
+        cift.constraint_g_db(
+            plant_frf(None, fd), cift.notch_pid_frfs(RHO0, fd), sensitivity_bound_db(fd)
+        )
+    )
+    assert_allclose(g0, loop_figures().bound_margin_db, atol=1e-9)
+
+
+def test_g_gradient_vectorised_equals_loop_and_dense_central_differences():
+    f = design_grid(1e-4, 2.0)
+    P = plant_frf(None, f)
+    b = sensitivity_bound_db(f)
+    rho = RHO0 * (1.0 + 0.02 * np.sin(np.arange(13.0)))
+    vec = cift.g_gradient(rho, lambda R: cift.notch_pid_frfs(R, f), P, b)
+    loop = cift.g_gradient_loop(rho, lambda r: cift.notch_pid_frfs(r, f), P, b)
+    assert_allclose(vec, loop, rtol=1e-10, atol=1e-14)
+    # Eq (28) by hand with the independent dense g, h_j = 0.01 rho_j (Eq 27)
+    for j in (0, 2, 7):
+        h = 0.01 * rho[j]
+        e = np.zeros(13)
+        e[j] = h
+        ref = (_dense_g(P, f, rho + e) - _dense_g(P, f, rho - e)) / (2 * h)
+        assert_allclose(vec[j], ref, rtol=1e-9)
+
+
+def test_g_gradient_approximates_the_derivative_where_g_is_smooth():
+    # Near the crossover peak only (smooth maximum): h = 1 % vs h = 0.01 %, O(h^2) apart.
+    f = np.linspace(150.0, 260.0, 400)
+    P = plant_frf(None, f)
+    b = np.full(f.size, 9.5)
+    fn = lambda R: cift.notch_pid_frfs(R, f)  # noqa: E731
+    coarse = cift.g_gradient(RHO0, fn, P, b, 0.01)
+    fine = cift.g_gradient(RHO0, fn, P, b, 1e-4)
+    for j in (0, 1, 2):  # kp, wd, wi set the crossover peak
+        assert_allclose(coarse[j] * RHO0[j], fine[j] * RHO0[j], rtol=0.05, atol=0.05)
+
+
+def test_penalty_and_reestimate():
+    s = cift.CIFTSettings()
+    assert s.alpha_si == pytest.approx(1e-17)  # Remark 5: 10 nm^2 = 1e-17 m^2
+    assert_allclose(cift.penalty_cost([-0.3, 0.0, 0.5], s.alpha_si), [0.0, 0.0, 1.25e-18])
+    H = np.array([[2.0, 1.0], [1.0, 3.0]])
+    g = cift.reestimated_gradient([1.0, -1.0], H, [1.0, 1.0], [1.5, 0.5])
+    assert_allclose(g, [1.0 + 0.5, -1.0 - 1.0])  # Eq (29): g + H (rho - rho_i)
+    gr, Hp = cift.penalised_gradient_hessian([1.0, 0.0], H, -0.1, [3.0, 4.0], 2.0)
+    assert_allclose(gr, [1.0, 0.0])  # phi(g) = 0 for g <= 0 (Eq 24)
+    assert_allclose(Hp, H)
+
+
+def test_gauss_newton_step_and_trust_region():
+    H = np.diag([4.0, 1.0])
+    step = cift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0])
+    assert_allclose(step, [-2.0, 1.0])  # -H^-1 g
+    assert_allclose(step, ift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0]) - [10.0, 2.0])
+    tr = cift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0], 0.5, 0.1)
+    # largest relative change was 1.0 / 2.0 = 0.5 -> scaled by 0.1 / 0.5, then gamma 0.5
+    assert_allclose(tr, 0.5 * 0.2 * np.array([-2.0, 1.0]))
+
+
+def test_refined_step_size_rule_of_remark_6():
+    s = cift.CIFTSettings()
+    assert cift.refined_step_size(0.125, 0.5, s) == 1.0  # g <= eps: reset
+    assert cift.refined_step_size(0.125, 0.9, s) == 0.125  # eps < g <= psi: kept
+    assert cift.refined_step_size(0.125, 1.01, s) == 0.0625  # g > psi: halved
+    assert cift.refined_step_size(0.125, math.inf, s) == 0.0625
+
+
+def _staircase_search(gamma_star, settings):
+    """1-D constructed case: the full step is +1; g > psi until gamma <= gamma_star."""
+
+    def evaluate(rho):
+        return (0.0 if rho[0] - 1.0 <= gamma_star * (1 + 1e-12) else 5.0), True
+
+    return cift.candidate_search([1.0], [-1.0], [[1.0]], evaluate, lambda r: np.zeros(1), settings)
+
+
+def test_step_rule_reproduces_remark_6_sequence():
+    # Remark 6: {1, 0.25, 0.25, 0.0625, 0.001953125} = 2^-(0, 2, 2, 4, 9) with reset to 1
+    # after every accepted candidate: 0, 2, 2, 4 and 9 halvings.
+    s = cift.CIFTSettings(step_rule="paper")
+    seq = []
+    for target in cift.PAPER_STEP_SEQUENCE:
+        res = _staircase_search(target, s)
+        assert res.accepted
+        assert len(res.candidates) == round(-math.log2(target)) + 1
+        seq.append(res.gamma)
+    assert seq == list(cift.PAPER_STEP_SEQUENCE)
+
+
+def test_violation_between_eps_and_psi_keeps_gamma_and_uses_the_penalty():
+    calls = []
+
+    def evaluate(rho):
+        return (0.8 if len(calls) == 0 else 0.1), True
+
+    def grad_g(rho):
+        calls.append(rho.copy())
+        return np.array([1.0])
+
+    s = cift.CIFTSettings(step_rule="paper", alpha_nm2=1e18)  # alpha_si = 1
+    res = cift.candidate_search([1.0], [-1.0], [[1.0]], evaluate, grad_g, s)
+    assert [c.gamma for c in res.candidates] == [1.0, 1.0]  # no refinement in (eps, psi]
+    assert_allclose(calls[0], [2.0])  # dg/drho taken at the candidate (Eq 27)
+    # Eq (29): grad_e(2) = -1 + 1 * (2 - 1) = 0; (25) adds alpha g dg = 0.8; (26) H = 1 + 1
+    assert_allclose(res.rho, [1.0 - 0.8 / 2.0])
+
+
+def test_stall_safeguard_refines_gamma_at_a_penalty_fixed_point():
+    def evaluate(rho):
+        return 0.7, True  # the penalised candidates never reach g <= eps
+
+    s = cift.CIFTSettings(step_rule="paper", max_refinements=6, refine_on_stall=False)
+    res = cift.candidate_search([1.0], [-1.0], [[1.0]], evaluate, lambda r: np.zeros(1), s)
+    assert not res.accepted and res.gamma == 0.0 and res.rho.tolist() == [1.0]
+    assert {c.gamma for c in res.candidates} == {1.0}
+    s2 = cift.CIFTSettings(step_rule="paper", max_refinements=6)
+    res2 = cift.candidate_search([1.0], [-1.0], [[1.0]], evaluate, lambda r: np.zeros(1), s2)
+    assert [c.gamma for c in res2.candidates][:4] == [1.0, 1.0, 0.5, 0.25]  # 2nd stalls
+
+
+def test_predicted_stability_agrees_with_true_closed_loop_poles():
+    f = design_grid(1e-4, 1.0)
+    P = plant_frf(None, f)
+    n_ref = cift.nyquist_crossings(P * cift.notch_pid_frfs(RHO0, f))
+    for kp_scale, wd_scale in [
+        (1.0, 1.0),
+        (1.3, 1.0),
+        (2.0, 1.0),
+        (0.5, 1.0),
+        (1.0, 0.5),
+        (1.0, 3.0),
+    ]:
+        rho = RHO0 * np.r_[kp_scale, wd_scale, np.ones(11)]
+        pred = cift.nyquist_crossings(P * cift.notch_pid_frfs(rho, f)) == n_ref
+        true = bool(np.abs(closed_loop_poles(None, params_from_rho(rho))).max() < 1.0)
+        assert pred == true, (kp_scale, wd_scale)
+        assert cift.controller_poles_stable(params_from_rho(rho))
+    assert not bool(
+        np.abs(closed_loop_poles(None, params_from_rho(RHO0 * np.r_[2.0, np.ones(12)]))).max() < 1.0
+    )
+
+
+@pytest.fixture(scope="module")
+def stage():
+    machine = StageB()
+    ctrl = ift.NotchPIDParameterization()
+    meas = frf.measure_frf(
+        machine,
+        ctrl.controller(ctrl.rho0),
+        n_period=4000,
+        n_transient=20000,
+        n_experiments=2,
+        seed=1,
+    )
+    return machine, ctrl, meas
+
+
+def test_safety_invariant_on_a_constrained_run(stage):
+    machine, ctrl, meas = stage
+    s = cift.CIFTSettings()
+    before = machine.unstable_experiments
+    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 3, s, seed=2)
+    assert res.stopped == "" and res.iterations == 3
+    assert res.experiments == 3 * 4
+    assert res.unstable_experiments == machine.unstable_experiments - before == 0
+    # the invariant: every applied controller predicted stable with g <= psi (here <= eps)
+    assert res.max_g_applied_db <= s.psi_db
+    assert np.all(res.g_db[1:] <= s.epsilon_db) and np.all(res.predicted_stable)
+    b = sensitivity_bound_db(meas.f)
+    for rho, g in zip(res.rho, res.g_db, strict=True):
+        assert_allclose(g, cift.constraint_g_db(meas.P, ctrl.frf(rho, meas.f), b), atol=1e-9)
+    for search in res.searches:
+        acc = [c for c in search.candidates if c.accepted]
+        assert len(acc) <= 1 and all(c.g_db <= s.epsilon_db and c.stable for c in acc)
+    assert res.step_sizes.shape == (3,) and res.rho.shape == (4, 13) and res.errors.shape[0] == 4
+    assert_allclose(res.cost_total, res.cost + cift.penalty_cost(res.g_db, s.alpha_si))
+
+
+def test_unconstrained_paper_steps_record_the_machine_count(stage):
+    machine, ctrl, meas = stage
+    s = cift.CIFTSettings(step_rule="paper", constrained=False)
+    n0, u0 = machine.experiments, machine.unstable_experiments
+    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 2, s, seed=0)
+    assert res.experiments == machine.experiments - n0
+    assert res.unstable_experiments == machine.unstable_experiments - u0
+    assert np.all(res.step_sizes == 1.0) and res.searches == ()
+    assert res.max_g_applied_db > s.psi_db  # full steps violate the bound (the brief's finding)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"alpha_nm2": 0.0}, "alpha_nm2"),
+        ({"epsilon_db": -0.5}, "epsilon_db"),
+        ({"psi_db": 0.2}, "psi_db"),
+        ({"gamma0": 1.5}, "gamma0"),
+        ({"gamma0": 0.0}, "gamma0"),
+        ({"refinement": 1.0}, "refinement"),
+        ({"rel_step": 0.0}, "rel_step"),
+        ({"max_refinements": 0}, "max_refinements"),
+        ({"step_rule": "newton"}, "step_rule"),
+        ({"max_relative_change": 0.0}, "max_relative_change"),
+        ({"refine_on_stall": 1}, "refine_on_stall"),
+        ({"stall_db": -1.0}, "stall_db"),
+        ({"constrained": "yes"}, "constrained"),
+    ],
+)
+def test_bad_settings_raise(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        cift.CIFTSettings(**kwargs)
+
+
+def test_bad_run_arguments_raise(stage):
+    machine, ctrl, meas = stage
+    with pytest.raises(ValueError, match="iterations"):
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 0)
+    with pytest.raises(ValueError, match="seed"):
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, seed=-1)
+    with pytest.raises(ValueError, match="settings"):
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, settings={"psi_db": 1})
+    n0 = machine.experiments
+    with pytest.raises(ValueError, match="rho0"):  # g > psi: never applied
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0 * np.r_[1.4, np.ones(12)], 1)
+    assert machine.experiments == n0
+    with pytest.raises(ValueError, match="rel_step"):
+        cift.g_gradient(RHO0, lambda R: R, np.ones(2), np.zeros(2), rel_step=0.0)
+    with pytest.raises(ValueError, match="gamma"):
+        cift.gauss_newton_step([1.0], [[1.0]], [1.0], gamma=2.0)
+    with pytest.raises(ValueError, match="alpha"):
+        cift.penalty_cost([1.0], 0.0)
+    with pytest.raises(ValueError, match="controller"):
+        cift.run_constrained_ift(machine, object(), meas, ctrl.rho0, 1)
+    assert NotchPIDParams().n_rho == 13

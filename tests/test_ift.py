@@ -1,0 +1,249 @@
+"""Tests of the general IFT algorithm (paper B, Eqs 5-20) on paper B's stage and on a second,
+different machine and controller (a mass-spring-damper under a discrete PI)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.signal import cont2discrete, lfilter
+
+from wafer_lib.ift import (
+    ControllerParameterization,
+    Experimenter,
+    IFTEstimate,
+    NotchPIDParameterization,
+    experiment_seeds,
+    gauss_newton_step,
+    ift_estimate,
+    run_ift,
+)
+from wafer_lib.notch_pid import NotchPIDParams, log_gradient_signals
+from wafer_lib.stage_b import StageB, StageBParams
+
+QUIET = StageBParams(pump_amplitudes=(0.0, 0.0), noise_std=0.0, drift_std=0.0)
+CTRL = NotchPIDParameterization()
+RHO0 = CTRL.rho0
+
+
+def _cost(machine, ctrl, rho, seed):
+    rec = machine.run(ctrl.controller(rho), seed=seed)
+    e = rec.e[rec.window]
+    return e @ e / (2 * e.size)
+
+
+def _central_differences(machine, ctrl, rho, seed, hrel):
+    g = np.zeros(rho.size)
+    for j in range(rho.size):
+        h = np.zeros(rho.size)
+        h[j] = hrel * rho[j]
+        g[j] = (_cost(machine, ctrl, rho + h, seed) - _cost(machine, ctrl, rho - h, seed)) / (
+            2 * h[j]
+        )
+    return g
+
+
+# ------------------------------------------------------------------ paper B's stage
+
+
+def test_fast_gradient_filters_equal_notch_pid_reference():
+    x = np.random.default_rng(0).standard_normal(400)
+    assert_allclose(
+        CTRL.log_gradient_signals(RHO0, x), log_gradient_signals(NotchPIDParams(), x), rtol=1e-12,
+        atol=1e-12 * np.abs(log_gradient_signals(NotchPIDParams(), x)).max(),
+    )  # fmt: skip
+
+
+def test_noise_free_gradient_equals_central_differences():
+    # On a noise-free machine Eq (19) is the exact de/drho of the implemented loop; central
+    # differences (h = 1e-4 rho_j and 2e-4 rho_j, Richardson-extrapolated) are the reference.
+    machine = StageB(QUIET)
+    est = ift_estimate(machine, CTRL, RHO0, rng_or_seed=0)
+    assert isinstance(est, IFTEstimate) and est.experiments == 3
+    d1 = _central_differences(machine, CTRL, RHO0, 0, 1e-4)
+    d2 = _central_differences(machine, CTRL, RHO0, 0, 2e-4)
+    fd = (4 * d1 - d2) / 3
+    # compare relative sensitivities rho_j dJ/drho_j / J (largest is 2.37 for kp)
+    scale = RHO0 / est.cost
+    assert_allclose(est.gradient * scale, fd * scale, rtol=0, atol=2e-5)
+    # and the Gauss-Newton Hessian is the Gram matrix of those exact gradients
+    assert_allclose(est.hessian, est.dedrho @ est.dedrho.T / 500)
+    assert np.all(np.linalg.eigvalsh(est.hessian * np.outer(RHO0, RHO0)) > 0)
+
+
+class _NoiseOnlyInIIandIII:
+    """Experiment I on the noise-free machine, II and III on the noisy one (same loop)."""
+
+    def __init__(self):
+        self.quiet, self.noisy, self.calls = StageB(QUIET), StageB(), 0
+
+    def run(self, controller, w=None, *, seed):
+        self.calls += 1
+        machine = self.quiet if self.calls % 3 == 1 else self.noisy
+        return machine.run(controller, w, seed=seed)
+
+
+def test_gradient_unbiased_given_experiment_one_against_noise_free_gradient():
+    # Sec. III-B: v_II, v_III enter de/drho only, independent of e_I, so E[dJ/drho] is the
+    # noise-free gradient when experiment I is noise free. Mean over 40 seeds within 4 SE.
+    g0 = ift_estimate(StageB(QUIET), CTRL, RHO0, rng_or_seed=0).gradient
+    machine = _NoiseOnlyInIIandIII()
+    G = np.array([ift_estimate(machine, CTRL, RHO0, rng_or_seed=k).gradient for k in range(40)])
+    se = G.std(axis=0, ddof=1) / np.sqrt(len(G))
+    assert np.all(np.abs(G.mean(axis=0) - g0) < 4 * se)
+    assert np.all(se > 0)
+
+
+def test_gradient_unbiased_over_noise_seeds_and_reuse_of_experiment_one_is_biased():
+    # Full noise in all three experiments. The reference for seed k is the exact gradient of
+    # that experiment I's realised cost: central differences of J(rho; v_I) with the same
+    # disturbance (the machine draws v from the seed only). The estimate minus this
+    # reference has zero mean (|z| < 4 for all 13 entries over 20 seeds); with experiment I
+    # reused in place of III (the paper: "This would not be the case if ... the data from
+    # (identical) experiment I were used") the mean is off by more than 5 SE.
+    # (Measured with 30 seeds: |z| <= 1.5 unbiased, up to 10.6 reused.)
+    noisy = StageB()
+    D, B = [], []
+    for k in range(20):
+        s1 = experiment_seeds(k)[0]
+        ref = _central_differences(noisy, CTRL, RHO0, s1, 1e-4)
+        D.append(ift_estimate(noisy, CTRL, RHO0, rng_or_seed=k).gradient - ref)
+        B.append(ift_estimate(noisy, CTRL, RHO0, rng_or_seed=k, reuse_experiment_one=True).gradient)
+        B[-1] = B[-1] - ref
+    D, B = np.array(D), np.array(B)
+
+    def z(x):
+        return x.mean(axis=0) / (x.std(axis=0, ddof=1) / np.sqrt(len(x)))
+
+    assert np.all(np.abs(z(D)) < 4)
+    assert np.abs(z(B)).max() > 5
+
+
+def test_run_ift_on_stage_b_records_history():
+    machine = StageB()
+    run = run_ift(machine, CTRL, RHO0, iterations=2, gamma=0.5, seed=3)
+    assert run.rho.shape == (3, 13) and run.cost.shape == (3,)
+    assert run.gradients.shape == (2, 13)
+    assert_allclose(run.step_sizes, [0.5, 0.5])
+    assert run.experiments == 7 == machine.experiments  # 3 per iteration + final
+    assert run.unstable_experiments == machine.unstable_experiments
+    assert run.stopped == ""
+
+
+def test_gauss_newton_step_is_eq7_and_scale_invariant():
+    rng = np.random.default_rng(1)
+    A = rng.standard_normal((5, 5))
+    H = A @ A.T + np.eye(5)
+    g = rng.standard_normal(5)
+    rho = np.array([1e7, 1e3, 5e2, 3e3, 1.0])
+    expected = rho - 0.25 * np.linalg.solve(H, g)
+    assert_allclose(gauss_newton_step(g, H, rho, 0.25), expected, rtol=1e-10)
+
+
+# ------------------------------------------------------------------ a different machine
+
+
+@dataclass(frozen=True)
+class _Record:
+    e: np.ndarray
+    y: np.ndarray
+    window: np.ndarray
+
+
+class _MassSpringDamper:
+    """1-DOF mass-spring-damper (1 kg, 40 Hz, zeta 0.05) sampled with ZOH at 1 kHz, a smooth
+    100 um step, no feedforward, white output noise; error window: samples 50..349."""
+
+    T = 1e-3
+
+    def __init__(self, noise_std=0.0):
+        w0 = 2 * np.pi * 40.0
+        A = np.array([[0.0, 1.0], [-w0 * w0, -2 * 0.05 * w0]])
+        Ad, Bd, Cd, _, _ = cont2discrete((A, np.array([[0.0], [1.0]]), np.eye(1, 2), 0.0), self.T)
+        self.Ad, self.Bd, self.Cd = Ad, Bd[:, 0], Cd[0]
+        n = 400
+        s = np.clip(np.arange(n) / 40.0, 0.0, 1.0)
+        self.r = 1e-4 * (0.5 - 0.5 * np.cos(np.pi * s))
+        self.window = np.zeros(n, dtype=bool)
+        self.window[50:350] = True
+        self.noise_std = noise_std
+
+    def run(self, controller, w=None, *, seed):
+        kp, ki = controller
+        n = self.r.size
+        w = np.zeros(n) if w is None else w
+        v = self.noise_std * np.random.default_rng(seed).standard_normal(n)
+        x, integ = np.zeros(2), 0.0
+        e, y = np.zeros(n), np.zeros(n)
+        for k in range(n):
+            y[k] = self.Cd @ x + v[k]
+            e[k] = self.r[k] - w[k] - y[k]
+            integ += self.T * e[k]
+            x = self.Ad @ x + self.Bd * (kp * e[k] + ki * integ)
+        return _Record(e, y, self.window)
+
+
+class _DiscretePI:
+    """C(z) = kp + ki T / (1 - z^-1), rho = [kp, ki], with its own Eq (20) filters:
+    (1/C) dC/dkp = (1 - z^-1) / q(z), (1/C) dC/dki = T / q(z), q = (kp + ki T) - kp z^-1."""
+
+    n_rho = 2
+    T = 1e-3
+
+    def controller(self, rho):
+        if not np.all(np.asarray(rho) > 0):
+            raise ValueError(f"rho must be positive, got {rho!r}")
+        return float(rho[0]), float(rho[1])
+
+    def log_gradient_signals(self, rho, x):
+        kp, ki = rho
+        q = [kp + ki * self.T, -kp]
+        return np.array([lfilter([1.0, -1.0], q, x), lfilter([self.T], q, x)])
+
+
+def test_protocols_are_satisfied_by_both_machines_and_controllers():
+    assert isinstance(_MassSpringDamper(), Experimenter)
+    assert isinstance(StageB(), Experimenter)
+    assert isinstance(_DiscretePI(), ControllerParameterization)
+    assert isinstance(CTRL, ControllerParameterization)
+
+
+def test_second_machine_gradient_equals_central_differences():
+    machine, ctrl = _MassSpringDamper(), _DiscretePI()
+    rho = np.array([2000.0, 2.0e5])
+    est = ift_estimate(machine, ctrl, rho, rng_or_seed=0)
+    fd = _central_differences(machine, ctrl, rho, 0, 1e-5)
+    assert_allclose(est.gradient, fd, rtol=1e-6)
+
+
+def test_second_machine_ift_lowers_cost_with_noise():
+    machine, ctrl = _MassSpringDamper(noise_std=1e-6), _DiscretePI()
+    run = run_ift(machine, ctrl, [2000.0, 2.0e5], iterations=6, gamma=1.0, seed=0)
+    assert run.stopped == "" and run.experiments == 19
+    assert run.cost[-1] < 0.2 * run.cost[0]
+    assert np.all(run.rho > 0)
+
+
+def test_bad_inputs_raise_naming_parameter():
+    machine, ctrl = _MassSpringDamper(), _DiscretePI()
+    with pytest.raises(ValueError, match="iterations must be an integer >= 1, got 0"):
+        run_ift(machine, ctrl, [1.0, 1.0], iterations=0)
+    for gamma in (0.0, 1.5, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="gamma"):
+            run_ift(machine, ctrl, [1.0, 1.0], gamma=gamma)
+    with pytest.raises(ValueError, match="rho must have 2 entries"):
+        ift_estimate(machine, ctrl, [1.0, 2.0, 3.0], rng_or_seed=0)
+    with pytest.raises(ValueError, match="rho must contain only finite"):
+        run_ift(machine, ctrl, [1.0, np.inf])
+    with pytest.raises(ValueError, match="rho must contain only finite"):
+        ift_estimate(machine, ctrl, [np.nan, 1.0], rng_or_seed=0)
+    with pytest.raises(ValueError, match="max_relative_step"):
+        run_ift(machine, ctrl, [1.0, 1.0], max_relative_step=0.0)
+    with pytest.raises(ValueError, match="gradient and hessian"):
+        gauss_newton_step([1.0], np.eye(2), [1.0, 1.0])
+    with pytest.raises(ValueError, match="count"):
+        experiment_seeds(0, 0)
+    with pytest.raises(ValueError, match="kp"):
+        CTRL.controller(-RHO0)
+    with pytest.raises(ValueError, match="base"):
+        NotchPIDParameterization(base="x")

@@ -1,0 +1,97 @@
+"""Tests of wafer_lib.plots_b: each figure draws the data it claims to show."""
+
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.testing import assert_allclose
+
+from wafer_lib import exposure, plots_b
+from wafer_lib.notch_pid import cascade_frf, controller_cascade, rho_from_params, rho_names
+from wafer_lib.stage_b import plant_frf, sensitivity_bound_db
+
+F = np.linspace(1.0, 4999.0, 400)
+P = plant_frf(None, F)
+C0 = cascade_frf(controller_cascade(None), F)
+
+
+def _render(fig):
+    assert isinstance(fig, Figure)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=30)
+    assert buf.tell() > 1000
+
+
+def test_plant_frf_figure_draws_measured_and_reference():
+    fig = plots_b.plant_frf_figure(F, 1.01 * P, P)
+    am, ap = fig.axes
+    assert_allclose(am.lines[0].get_ydata(), 20 * np.log10(1.01 * np.abs(P)))
+    assert_allclose(am.lines[1].get_ydata(), 20 * np.log10(np.abs(P)))
+    assert len(ap.lines) == 2
+    _render(fig)
+
+
+def test_parameter_convergence_figure_draws_frequencies_in_hz():
+    r0 = rho_from_params()
+    R = np.stack([r0, 1.01 * r0, 1.02 * r0])
+    fig = plots_b.parameter_convergence_figure(R, rho_names(), iterations_marked=2)
+    an, ak, af = fig.axes[:3]
+    assert_allclose(an.lines[0].get_ydata(), R[:, 3] / (2 * np.pi))  # f_z1
+    assert_allclose(an.lines[1].get_ydata(), R[:, 4] / (2 * np.pi))  # f_p1
+    assert an.lines[1].get_linestyle() == "--"
+    assert_allclose(ak.lines[0].get_ydata(), R[:, 0])
+    assert_allclose(af.lines[0].get_ydata(), R[:, 1] / (2 * np.pi))
+    _render(fig)
+
+
+def test_controller_bode_and_sensitivity_figures():
+    C1 = 1.5 * C0
+    fig = plots_b.controller_bode_figure(F, {"i = 0": C0, "i = 5": C1})
+    assert_allclose(fig.axes[0].lines[1].get_ydata(), 20 * np.log10(np.abs(C1)))
+    _render(fig)
+    S0 = 1 / (1 + P * C0)
+    b = sensitivity_bound_db(F)
+    fig = plots_b.sensitivity_figure(F, {"i = 0": S0}, b, 0.5)
+    lines = fig.axes[0].lines
+    assert_allclose(lines[0].get_ydata(), 20 * np.log10(np.abs(S0)))
+    assert_allclose(lines[1].get_ydata(), b)
+    assert_allclose(lines[2].get_ydata(), b + 0.5)
+    _render(fig)
+    fig = plots_b.sensitivity_comparison_figure(F, S0, 2 * S0, b)
+    assert_allclose(fig.axes[0].lines[1].get_ydata(), 20 * np.log10(np.abs(2 * S0)))
+    assert [ln.get_label() for ln in fig.axes[0].lines][:2] == [
+        "IFT (no constraint)",
+        "constrained IFT",
+    ]
+    _render(fig)
+
+
+def test_nyquist_figure_draws_loops_and_the_disk():
+    L = P * C0
+    fig = plots_b.nyquist_figure({"i = 0": L}, margin_db=9.5)
+    ax = fig.axes[0]
+    assert_allclose(ax.lines[0].get_xdata(), L.real)
+    assert_allclose(ax.patches[0].get_radius(), 10 ** (-9.5 / 20))  # 0.335
+    _render(fig)
+
+
+def test_time_domain_figure_draws_errors_filters_and_psd():
+    t = np.arange(500) * 1e-4
+    e = {"i = 0": 1e-9 * np.sin(2 * np.pi * 400 * t), "i = 5": 0.5e-9 * np.cos(2 * np.pi * 50 * t)}
+    filt = {k: exposure.exposure_filters(v, 1e-4, 5e-3) for k, v in e.items()}
+    psd = {k: exposure.cumulative_psd(v, 1e-4) for k, v in e.items()}
+    fig = plots_b.time_domain_figure(
+        t,
+        e,
+        {k: f.ma for k, f in filt.items()},
+        {k: f.msd for k, f in filt.items()},
+        psd,
+        acceleration=np.ones(500),
+        scan_window=(0.025, 0.05),
+    )
+    a0, a1, a2 = fig.axes
+    assert_allclose(a0.lines[1].get_ydata(), e["i = 5"] * 1e9)
+    assert_allclose(a1.lines[1].get_ydata(), filt["i = 0"].msd * 1e9)
+    assert_allclose(a2.lines[0].get_ydata(), psd["i = 0"][1][1:] * 1e18)
+    assert len(a0.lines) == 3
+    _render(fig)
