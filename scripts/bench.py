@@ -11,6 +11,8 @@ are the figures that count on a noisy machine. Results go to ``build/bench.json`
    (the practical floor of a compiled loop).
 2. The norm-optimal ILC update (Riccati, O(N)) against the dense lifted update (build
    ``T_uf``, form and factor ``T^T T + w I``, solve), time and peak memory.
+3. Paper B's penalty gradient dg/drho (Eqs 27-28) on the FRF grid: vectorised over
+   parameters and lines, against a loop over parameters and a plain loop over both.
 """
 
 from __future__ import annotations
@@ -336,6 +338,73 @@ def bench_ilc(sizes, repeats, dense_max_n, out):
     return rows
 
 
+# --- 3. the constrained-IFT penalty gradient -------------------------------------------------
+
+
+def bench_cift(repeats, out, quick):
+    """dg/drho of Eqs (27)-(28) on the FRF grid: vectorised vs loops over parameters/lines."""
+    from wafer_lib import cift
+    from wafer_lib.ift import NotchPIDParameterization
+    from wafer_lib.stage_b import design_grid, plant_frf, sensitivity_bound_db
+
+    rho = NotchPIDParameterization().rho0
+    rows = []
+    for df in [50.0] if quick else [0.25, 2.5]:
+        f = design_grid(1e-4, df)
+        P = plant_frf(None, f)
+        b = sensitivity_bound_db(f)
+
+        def vec(f=f, P=P, b=b):
+            return cift.g_gradient(rho, lambda R: cift.notch_pid_frfs(R, f), P, b)
+
+        def per_parameter(f=f, P=P, b=b):
+            return cift.g_gradient_loop(rho, lambda r: cift.notch_pid_frfs(r, f), P, b)
+
+        t = _median_times({"vectorised": vec, "per_parameter": per_parameter}, repeats)
+        row = {
+            "lines": int(f.size),
+            "vectorised_s": t["vectorised"],
+            "per_parameter_s": t["per_parameter"],
+            "plain_s": None,
+        }
+        ref = vec()
+        assert np.allclose(per_parameter(), ref, rtol=1e-10, atol=1e-14)
+        if f.size <= 2500:
+            # Plain loop over parameters and frequency lines, one line at a time.
+            def plain(f=f, P=P, b=b):
+                grad = np.zeros(rho.size)
+                for j in range(rho.size):
+                    h = 0.01 * rho[j]
+                    gs = []
+                    for sign in (1.0, -1.0):
+                        r = rho.copy()
+                        r[j] += sign * h
+                        g = -np.inf
+                        for i in range(f.size):
+                            c = cift.notch_pid_frfs(r, f[i : i + 1])[0]
+                            s_db = -20 * math.log10(abs(1 + P[i] * c))
+                            g = max(g, s_db - b[i])
+                        gs.append(g)
+                    grad[j] = (gs[0] - gs[1]) / (2 * h)
+                return grad
+
+            t0 = time.perf_counter()
+            g_plain = plain()
+            row["plain_s"] = time.perf_counter() - t0
+            assert np.allclose(g_plain, ref, rtol=1e-8, atol=1e-12)
+        rows.append(row)
+    full = rows[0]
+    out["cift_penalty_gradient_ms"] = full["vectorised_s"] * 1e3
+    out["cift_penalty_gradient_lines"] = full["lines"]
+    out["cift_speedup_vs_parameter_loop"] = full["per_parameter_s"] / full["vectorised_s"]
+    plain = [r for r in rows if r["plain_s"] is not None]
+    if plain:
+        out["cift_speedup_vs_plain_loop"] = plain[0]["plain_s"] / plain[0]["vectorised_s"]
+        out["cift_plain_loop_lines"] = plain[0]["lines"]
+    out["cift_rows"] = rows
+    return rows
+
+
 # --- main --------------------------------------------------------------------------------------
 
 
@@ -362,6 +431,7 @@ def main(argv=None) -> int:
     }
     trial = bench_trial(trial_sizes, repeats, control_max, out, args.quick)
     ilc_rows = bench_ilc(ilc_sizes, repeats, dense_max, out)
+    cift_rows = bench_cift(3 if args.quick else 7, out, args.quick)
     Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     Path(args.output).write_text(json.dumps(out, indent=2) + "\n")
     print(f"trial (one paper A scan, nonlinear ripple), medians; {os.cpu_count()} CPUs")
@@ -390,6 +460,14 @@ def main(argv=None) -> int:
         print(
             f"{r['N']:>8} {r['structured_s'] * 1e3:>9.3f} ms {r['structured_peak_mib']:>9.2f} "
             f"{d:>10} {sp:>9} {rd:>9}  {r['dense_note']}"
+        )
+    print("\nconstrained-IFT penalty gradient dg/drho (13 parameters, central differences)")
+    print(f"{'lines':>8} {'vectorised':>12} {'param loop':>12} {'plain loop':>12}")
+    for r in cift_rows:
+        pl = "-" if r["plain_s"] is None else f"{r['plain_s']:.2f} s"
+        print(
+            f"{r['lines']:>8} {r['vectorised_s'] * 1e3:>9.2f} ms "
+            f"{r['per_parameter_s'] * 1e3:>9.2f} ms {pl:>12}"
         )
     print(f"\nwrote {args.output}")
     return 0

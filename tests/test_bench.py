@@ -32,4 +32,6 @@ def test_quick_bench_runs_and_fast_paths_agree(bench, tmp_path, capsys):
         assert row["relative_difference"] < 1e-9  # Riccati vs dense lifted solution
     assert data["cpu_count"] >= 1
     assert "trial_speedup_vs_control_2000" in data
+    # the constrained-IFT penalty gradient: vectorised == loops (asserted inside the bench)
+    assert data["cift_rows"][0]["plain_s"] is not None
     assert "norm-optimal ILC update" in capsys.readouterr().out
