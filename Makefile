@@ -161,8 +161,14 @@ endif
 
 test: lint unit check-html nbval ## Everything CI runs: lint, unit tests, book + HTML checks, nbval
 
-bench: $(ENV_STAMP) ## Benchmarks (trial, ILC update) vs baselines; table + build/bench.json
-	$(BIN)/python scripts/bench.py --output $(BUILD)/bench.json
+bench: $(ENV_STAMP) ## Benchmarks vs baselines + make book timings; table + build/bench.json
+	$(BIN)/python scripts/book_timing.py --output bench.json.tmp
+	$(BIN)/python scripts/bench.py --output $(BUILD)/bench.json.new
+	$(BIN)/python -c 'import json; a = json.load(open("$(BUILD)/bench.json.new")); \
+	  a.update(json.load(open("bench.json.tmp"))); \
+	  json.dump(a, open("$(BUILD)/bench.json", "w"), indent=2)'
+	rm -f bench.json.tmp $(BUILD)/bench.json.new
+	@echo "bench: $(BUILD)/bench.json"
 
 clean: ## Remove build products (build/, the MathJax copy)
 	rm -rf $(BUILD) $(MATHJAX_DIR)

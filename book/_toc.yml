@@ -20,4 +20,5 @@ parts:
   - caption: Beyond the papers
     numbered: true
     chapters:
+      - file: performance
       - file: status

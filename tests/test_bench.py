@@ -3,24 +3,12 @@
 No timing is asserted here (timed tests fail on noisy machines); ``make bench`` measures.
 """
 
-import importlib.util
 import json
-from pathlib import Path
 
-import pytest
-
-BENCH = Path(__file__).resolve().parents[1] / "scripts" / "bench.py"
+from wafer_lib import benchmarks as bench
 
 
-@pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("bench", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_quick_bench_runs_and_fast_paths_agree(bench, tmp_path, capsys):
+def test_quick_bench_runs_and_fast_paths_agree(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--quick", "--output", str(out)]) == 0
     data = json.loads(out.read_text())

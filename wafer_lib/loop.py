@@ -182,17 +182,22 @@ def simulate_loop(
             f"the closed loop diverged: output non-finite from sample {np.flatnonzero(bad)[0]}"
         )
     return Trial(
-        reference.t.copy(),
-        r.copy(),
+        _frozen(reference.t),
+        _frozen(r),
         y,
         e,
         u_fb,
-        u_ff.copy(),
-        reference.phase.copy(),
+        u_ff if u_ff is not feedforward else u_ff.copy(),
+        _frozen(reference.phase),
         loop.Ts,
         rec,
         state,
     )
+
+
+def _frozen(a: NDArray) -> NDArray:
+    """``a`` itself if it is read-only (a trajectory's arrays are), else a copy."""
+    return a if not a.flags.writeable else a.copy()
 
 
 def _run_kernel(loop: SampledLoop, r, u_ff, noise, force):
@@ -258,6 +263,7 @@ def _kernel(
     xc = np.zeros(m)
     xc_new = np.zeros(m)
     buf = np.zeros(delay + 1)  # ring buffer of applied voltages
+    slot = 0
     N = r.shape[0]
     for k in range(N):
         ym = noise[k]
@@ -276,8 +282,14 @@ def _kernel(
             xc_new[i] = acc
         for i in range(m):
             xc[i] = xc_new[i]
-        buf[k % (delay + 1)] = uc + u_ff[k]
-        ua = buf[(k + 1) % (delay + 1)] if k >= delay else 0.0
+        if delay == 0:
+            ua = uc + u_ff[k]
+        else:
+            # Ring buffer without integer division: slot k mod (delay + 1) is written now and
+            # read back delay samples later.
+            buf[slot] = uc + u_ff[k]
+            slot = slot + 1 if slot < delay else 0
+            ua = buf[slot] if k >= delay else 0.0
         rip = 0.0
         if H > 0:
             # Harmonics by the angle-addition recursion: two trig calls per sample.

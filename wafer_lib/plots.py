@@ -26,6 +26,7 @@ __all__ = [
     "comparison_error_figure",
     "comparison_effort_figure",
     "sweep_figure",
+    "performance_figure",
 ]
 
 _PHASE_COLOURS = {"rest": "0.93", "acceleration": "#fde9c9", "scan": "#dcebf7"}
@@ -224,4 +225,48 @@ def sweep_figure(
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
+    return fig
+
+
+def performance_figure(bench: Mapping) -> Figure:
+    """Benchmark times against N on log axes: the trial and the ILC update, with baselines.
+
+    ``bench`` is the result of :func:`wafer_lib.benchmarks.run_benchmarks`.
+    """
+    fig = Figure(figsize=(9, 3.8), layout="constrained")
+    at, ai = fig.subplots(1, 2)
+    rows = bench["trial_rows"]
+    for key, label, style in [
+        ("wafer_lib_s", "wafer_lib (StageA.run)", "o-"),
+        ("floor_s", "hand-written numba loop (floor)", "s--"),
+        ("python_s", "plain Python loop", "^-"),
+        ("control_s", "python-control input_output_response", "v-"),
+    ]:
+        pts = [(r["N"], r[key]) for r in rows if r[key] is not None]
+        if pts:
+            x, y = zip(*pts, strict=True)
+            at.loglog(x, y, style, label=label)
+    at.set_xlabel("samples N")
+    at.set_ylabel("one trial (s)")
+    at.set_title("closed-loop trial with force ripple", fontsize=9)
+    rows = bench["ilc_rows"]
+    for key, label, style in [
+        ("structured_s", "Riccati (wafer_lib)", "o-"),
+        ("dense_s", "dense lifted solve", "s-"),
+    ]:
+        pts = [(r["N"], r[key]) for r in rows if r[key] is not None]
+        if pts:
+            x, y = zip(*pts, strict=True)
+            ai.loglog(x, y, style, label=label)
+    ai.set_xlabel("samples N")
+    ai.set_ylabel("one norm-optimal update (s)")
+    ai.set_title("ILC learning update", fontsize=9)
+    for ax in (at, ai):
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        f"{bench['cpu_count']} CPUs, {bench['processor']}, Python {bench['python']}, "
+        f"numba {bench['numba']}, python-control {bench['control']}",
+        fontsize=8,
+    )
     return fig

@@ -231,15 +231,16 @@ class StageA:
                 f"reference.Ts must equal the machine's Ts={self.Ts}, got {reference.Ts!r}"
             )
         n = reference.n
-        u_ff = (
-            np.zeros(n) if feedforward is None else _checks.finite_array("feedforward", feedforward)
-        )
-        _checks.same_length(reference=reference.position, feedforward=u_ff)
+        # simulate_loop validates the feedforward (finite, length N) and names it.
+        u_ff = np.zeros(n) if feedforward is None else feedforward
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         rng = np.random.default_rng(seed)
-        noise = self._params.noise_std * rng.standard_normal(n)
-        force = self._params.disturbance_std * rng.standard_normal(n)
+        # Noise first, then the force; a zero level draws nothing (the other stream is the
+        # same either way only when both levels are nonzero).
+        p = self._params
+        noise = p.noise_std * rng.standard_normal(n) if p.noise_std > 0 else np.zeros(n)
+        force = p.disturbance_std * rng.standard_normal(n) if p.disturbance_std > 0 else np.zeros(n)
         return simulate_loop(self._loop, reference, u_ff, noise, force, law=online_law)
 
 

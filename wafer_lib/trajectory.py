@@ -140,6 +140,8 @@ def scan_trajectory(profile: ScanProfile | None = None) -> Trajectory:
     eps = 1e-9 * profile.Ts
     phase[t < t_acc_end - eps] = "acceleration"
     phase[t < profile.rest_duration - eps] = "rest"
+    for a in (t, pos, vel, acc, jerk, phase):
+        a.flags.writeable = False  # shared, not copied, by the trials run on this reference
     return Trajectory(t, pos, vel, acc, jerk, phase, profile)
 
 
