@@ -200,10 +200,7 @@ def learned_from_run(method: str, run_dir: str | Path, reference: Trajectory) ->
                 structure=structure,
                 iterations=int(metrics["iterations"]),
             )
-    p = dict(metrics["params"])
-    p["theta_min"] = tuple(p["theta_min"])
-    p["theta_max"] = tuple(p["theta_max"])
-    return LearnedFeedforward(method, reference, params=adaptive.AdaptiveParams(**p))
+    return LearnedFeedforward(method, reference, params=_adaptive_params(metrics))
 
 
 def learn(
@@ -211,35 +208,70 @@ def learn(
     machine: StageA,
     reference: Trajectory,
     *,
+    run: Mapping | None = None,
     model: NominalModelA | None = None,
     seed: int = 0,
     iterations: int | None = None,
 ) -> LearnedFeedforward:
-    """Learn one method's feedforward on ``machine`` with the chapters' recommended settings.
+    """Learn one method's feedforward on ``machine`` with the settings of its chapter's run.
 
-    ILC: norm-optimal with a 500 Hz Q-filter on the learned correction, from the nominal
-    feedforward, 9 cycles by default (paper A). IFT: Eqs (18)-(19) with two harmonics,
-    data-driven Gauss-Newton, 10 iterations by default. Adaptive: the online law of Eqs
-    (22)-(26) with its chapter's defaults; nothing is learned before the run.
+    Parameters
+    ----------
+    method : {"ilc", "ift", "adaptive"}
+        The method.
+    machine, reference : StageA, Trajectory
+        Where and what it learns.
+    run : mapping, optional
+        The method run's ``metrics.json`` (see :func:`load_runs`): its settings are reused,
+        so a study repeats what the chapter did. Without it, the chapters' defaults: ILC
+        norm-optimal with a 500 Hz Q-filter on the learned correction, 9 cycles; IFT Eqs
+        (18)-(19) with two harmonics, data-driven Gauss-Newton, 10 iterations; the adaptive
+        law of Eqs (22)-(26) with its defaults (nothing is learned before its run).
+    model : NominalModelA, optional
+        What the method knows; Eq (2) by default.
+    seed : int
+        Seed of the learning trials.
+    iterations : int, optional
+        Overrides the run's (or default) number of learning iterations.
     """
     _checks.one_of("method", method, tuple(METHOD_RUNS))
     model = NominalModelA() if model is None else model
+    run = {} if run is None else run
+    if iterations is not None:
+        iterations = _checks.positive_int("iterations", iterations)
     if method == "ilc":
-        k = 9 if iterations is None else _checks.positive_int("iterations", iterations)
-        law = ie.ilc_law("norm_optimal", model, reference.n, q_cutoff_hz=500.0)
+        k = iterations or int(run.get("iterations", 9))
+        law = ie.ilc_law(
+            "norm_optimal",
+            model,
+            reference.n,
+            weight_du=float(run.get("weight_du", 1e-11)),
+            q_cutoff_hz=float(run.get("q_cutoff_hz", 500.0)),
+        )
         base = nominal_feedforward(model, reference)
         res = ie.run_ilc_experiment(machine, reference, law, k, base=base, seed=seed)
         return LearnedFeedforward(method, reference, u_ff=np.asarray(res.u_ff[-1]), iterations=k)
     if method == "ift":
-        k = 10 if iterations is None else _checks.positive_int("iterations", iterations)
-        structure = fftune.FeedforwardStructure()
-        res = fftune.tune_feedforward(
-            machine, reference, structure, fftune.TuningSettings(iterations=k), model, seed=seed
+        k = iterations or int(run.get("iterations", 10))
+        structure = fftune.FeedforwardStructure(**run.get("structure", {}))
+        settings = dataclasses.replace(
+            fftune.TuningSettings(**run.get("settings", {})), iterations=k
         )
+        res = fftune.tune_feedforward(machine, reference, structure, settings, model, seed=seed)
         return LearnedFeedforward(
             method, reference, theta=np.asarray(res.theta[-1]), structure=structure, iterations=k
         )
-    return LearnedFeedforward(method, reference, params=adaptive.AdaptiveParams())
+    return LearnedFeedforward(method, reference, params=_adaptive_params(run))
+
+
+def _adaptive_params(run: Mapping) -> adaptive.AdaptiveParams:
+    if "params" not in run:
+        return adaptive.AdaptiveParams()
+    p = dict(run["params"])
+    for key in ("theta_min", "theta_max"):
+        if isinstance(p.get(key), list):
+            p[key] = tuple(p[key])
+    return adaptive.AdaptiveParams(**p)
 
 
 def method_trial(
@@ -299,12 +331,17 @@ def scaled_model_error(base: StageAParams, scale: float, nominal: NominalModelA)
     def mix(true, nom):
         return nom + scale * (true - nom)
 
-    return dataclasses.replace(
-        base,
-        mass=mix(base.mass, nominal.mass),
-        damping=mix(base.damping, nominal.damping),
-        gain=mix(base.gain, nominal.gain),
+    mass, damping, gain = (
+        mix(base.mass, nominal.mass),
+        mix(base.damping, nominal.damping),
+        mix(base.gain, nominal.gain),
     )
+    if not (mass > 0 and damping >= 0 and gain > 0):
+        raise ValueError(
+            f"scale must keep mass and gain > 0 and damping >= 0, got {scale!r} "
+            f"(mass {mass:.3g}, damping {damping:.3g}, gain {gain:.3g})"
+        )
+    return dataclasses.replace(base, mass=mass, damping=damping, gain=gain)
 
 
 def _evidence(claim: Claim, values: Mapping[str, Mapping[str, float]]) -> str:
