@@ -386,6 +386,9 @@ def _kernel_law(
 ):  # pragma: no cover - compiled
     # The body of _kernel, with the law's output in place of u_ff[k] (not cached on disk:
     # numba cannot cache a function that takes another compiled function as an argument).
+    # Kept as a copy on purpose: factoring the shared steps into njit helpers made the
+    # no-law kernel 2.4x slower (measured, numba 0.68); tests/test_adaptive.py checks that a
+    # null law reproduces _kernel bit for bit, so the two copies cannot drift apart.
     n = Ap.shape[0]
     m = Ac.shape[0]
     H = rc.shape[0]
