@@ -210,6 +210,8 @@ def test_operation_count_follows_the_documented_formula():
         (lambda: fftune.TuningSettings(iterations=0), "iterations", "0"),
         (lambda: fftune.TuningSettings(step_size=0.0), "step_size", "0.0"),
         (lambda: fftune.TuningSettings(step_size=-0.5), "step_size", "-0.5"),
+        (lambda: fftune.TuningSettings(step_size=5), "step_size", "5"),
+        (lambda: fftune.TuningSettings(step_size=1.01), "step_size", "1.01"),
         (lambda: fftune.TuningSettings(regularization=-1e-3), "regularization", "-0.001"),
         (lambda: fftune.TuningSettings(perturbation=0.0), "perturbation", "0.0"),
         (lambda: fftune.TuningSettings(gradient="fd"), "gradient", "'fd'"),

@@ -16,9 +16,14 @@ matplotlib.use("Agg")
 
 
 @pytest.fixture(autouse=True)
-def _close():
-    yield
+def _no_pyplot_figures():
+    # The figures are built as matplotlib.figure.Figure, never through pyplot: a pyplot
+    # figure would be shown a second time at the end of a notebook cell.
     plt.close("all")
+    yield
+    opened = plt.get_fignums()
+    plt.close("all")
+    assert opened == [], f"pyplot figures opened: {opened}"
 
 
 @pytest.fixture(scope="module")

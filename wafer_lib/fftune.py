@@ -152,17 +152,24 @@ class FeedforwardStructure:
 
 @dataclass(frozen=True)
 class TuningSettings:
-    """Knobs of the iteration of Eq (21)."""
+    """Knobs of the iteration of Eq (21).
+
+    ``step_size`` must lie in (0, 1]. J is quadratic in theta (Eq 20 with u_f linear in
+    theta), so with an exact Gauss-Newton matrix gamma = 1 lands on the minimiser in one step
+    and the error along every direction is multiplied by ``1 - gamma`` per iteration: values
+    in (1, 2) would still converge without noise, but by overshooting, and double the noise
+    the estimated gradient passes on; 2 and beyond diverge.
+    """
 
     iterations: int = 20  # L, parameter updates (the paper's Table 1 uses 10)
-    step_size: float = 0.5  # gamma of Eq (21), > 0
+    step_size: float = 0.5  # gamma of Eq (21), in (0, 1]: 1 is the full Gauss-Newton step
     regularization: float = 1e-3  # lambda, ridge weight relative to the Gauss-Newton diagonal
     perturbation: float = 0.05  # peak |delta_j phi_j| of each perturbation trial (V)
     gradient: str = "experiment"  # "experiment" (data driven) or "model" (nominal H_uf)
 
     def __post_init__(self) -> None:
         _checks.positive_int("iterations", self.iterations)
-        _checks.positive("step_size", self.step_size)
+        _step_size(self.step_size)
         _checks.nonnegative("regularization", self.regularization)
         _checks.positive("perturbation", self.perturbation)
         _checks.one_of("gradient", self.gradient, GRADIENTS)
@@ -456,14 +463,10 @@ def estimate_gradient(
     >>> est.gradient.shape, est.experiments
     ((8,), 9)
     """
-    s = FeedforwardStructure() if structure is None else structure
-    m = NominalModelA() if model is None else model
-    th = _theta("theta", theta, s)
-    _checks.one_of("gradient", gradient, GRADIENTS)
-    volts = _checks.positive("perturbation", perturbation)
-    seed = _seed(seed)
-    phi = basis_signals(reference, s, m)
-    return _estimate(machine, reference, phi, th, m, gradient, _steps(phi, volts), seed)
+    phi, th, m, h, seed = _prepared(
+        reference, theta, structure, model, gradient, perturbation, seed
+    )
+    return _estimate(machine, reference, phi, th, m, gradient, h, seed)
 
 
 def tune_feedforward(
@@ -628,13 +631,7 @@ def gradient_check(
     True
     """
     s = FeedforwardStructure() if structure is None else structure
-    m = NominalModelA() if model is None else model
-    th = _theta("theta", theta, s)
-    _checks.one_of("gradient", gradient, GRADIENTS)
-    volts = _checks.positive("perturbation", perturbation)
-    seed = _seed(seed)
-    phi = basis_signals(reference, s, m)
-    h = _steps(phi, volts)
+    phi, th, m, h, seed = _prepared(reference, theta, s, model, gradient, perturbation, seed)
     est = _estimate(machine, reference, phi, th, m, gradient, h, seed)
     fd = np.empty(th.size)
     trial = seed + est.experiments
@@ -739,6 +736,21 @@ def operation_count(
     return OperationCount(per_iteration=int(per), offline=int(offline), iterations=L)
 
 
+def _prepared(reference, theta, structure, model, gradient, perturbation, seed):
+    """Validate the shared arguments of estimate_gradient and gradient_check.
+
+    Returns the basis Phi, theta as an array, the model, the steps h_j and the seed.
+    """
+    s = FeedforwardStructure() if structure is None else structure
+    m = NominalModelA() if model is None else model
+    th = _theta("theta", theta, s)
+    _checks.one_of("gradient", gradient, GRADIENTS)
+    volts = _checks.positive("perturbation", perturbation)
+    seed = _seed(seed)
+    phi = basis_signals(reference, s, m)
+    return phi, th, m, _steps(phi, volts), seed
+
+
 def _estimate(machine, reference, phi, theta, model, gradient, steps, seed, cached=None):
     """Run the trials of one gradient estimate (see estimate_gradient)."""
     Ts = reference.Ts
@@ -812,3 +824,11 @@ def _nonnegative_int(name, value):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
     return int(value)
+
+
+def _step_size(value):
+    """gamma of Eq (21) in (0, 1]: beyond the full Gauss-Newton step the update overshoots."""
+    v = _checks.positive("step_size", value)
+    if v > 1.0:
+        raise ValueError(f"step_size must lie in (0, 1], got {value!r}")
+    return v

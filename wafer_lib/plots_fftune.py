@@ -1,6 +1,8 @@
 """Figures of the iterative feedforward tuning chapter (paper A Eqs 18-21), one per function.
 
-Computation lives in :mod:`wafer_lib.fftune`; these functions draw its results. Fig 4 of paper A
+Computation lives in :mod:`wafer_lib.fftune`; these functions draw its results. Each builds a
+:class:`matplotlib.figure.Figure` directly (no pyplot), so a notebook shows a figure only
+where it is glued, never a second time at the end of the cell. Fig 4 of paper A
 (the scheme) is :func:`wafer_lib.diagrams.ift_feedforward_scheme`.
 """
 
@@ -8,9 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from wafer_lib.fftune import GradientCheck, TuningResult
@@ -49,9 +51,8 @@ def parameter_convergence_figure(
     names = result.names
     ncol = 4
     nrow = int(np.ceil(len(names) / ncol))
-    fig, axes = plt.subplots(
-        nrow, ncol, figsize=(10, 2.3 * nrow + 0.4), sharex=True, layout="constrained", squeeze=False
-    )
+    fig = Figure(figsize=(10, 2.3 * nrow + 0.4), layout="constrained")
+    axes = fig.subplots(nrow, ncol, sharex=True, squeeze=False)
     k = np.arange(result.theta.shape[0])
     for i, ax in enumerate(axes.flat):
         if i >= len(names):
@@ -69,8 +70,8 @@ def parameter_convergence_figure(
         ax.set_xlabel("iteration k")
     if reference:
         handles = [
-            plt.Line2D([], [], color="C0", marker="o", ms=3, label="tuned"),
-            plt.Line2D([], [], color="C3", ls="--", label="reference value"),
+            Line2D([], [], color="C0", marker="o", ms=3, label="tuned"),
+            Line2D([], [], color="C3", ls="--", label="reference value"),
         ]
         fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8)
     return fig
@@ -78,7 +79,8 @@ def parameter_convergence_figure(
 
 def cost_figure(results: Mapping[str, TuningResult], *, mark: int | None = 10) -> Figure:
     """Cost J (Eq 20) of the trial at each theta_k, one line per run, log scale."""
-    fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    ax = fig.subplots()
     for i, (label, res) in enumerate(results.items()):
         k = np.arange(res.cost.size)
         ax.semilogy(k, res.cost, "o-", ms=3, color=f"C{i}", label=label)
@@ -93,7 +95,8 @@ def cost_figure(results: Mapping[str, TuningResult], *, mark: int | None = 10) -
 
 def error_before_after_figure(trials: Mapping[str, Trial]) -> Figure:
     """Tracking error of several trials: whole trial (um) and the scan magnified (nm)."""
-    fig, (aw, az) = plt.subplots(2, 1, figsize=(8, 6), layout="constrained")
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    aw, az = fig.subplots(2, 1)
     first = next(iter(trials.values()))
     _shade(aw, first.t, first.phase)
     for i, (label, tr) in enumerate(trials.items()):
@@ -115,7 +118,8 @@ def gradient_check_figure(checks: Mapping[str, GradientCheck]) -> Figure:
     Each gradient component is multiplied by its step ``h_j`` (the change of J per
     perturbation of ``perturbation`` volts), so all parameters share one axis.
     """
-    fig, (av, ae) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    fig = Figure(figsize=(10, 3.8), layout="constrained")
+    av, ae = fig.subplots(1, 2)
     first = next(iter(checks.values()))
     x = np.arange(len(first.names))
     fd = first.finite_difference * first.steps
@@ -139,7 +143,8 @@ def gradient_check_figure(checks: Mapping[str, GradientCheck]) -> Figure:
 
 def regularization_figure(results: Mapping[str, TuningResult], kc: float) -> Figure:
     """theta2, gamma0 and theta2 + k_c gamma0 against the iteration, with and without ridge."""
-    fig, axes = plt.subplots(1, 3, figsize=(10, 3.4), layout="constrained")
+    fig = Figure(figsize=(10, 3.4), layout="constrained")
+    axes = fig.subplots(1, 3)
     for i, (label, res) in enumerate(results.items()):
         k = np.arange(res.theta.shape[0])
         t2 = res.theta[:, res.names.index("theta2")]
@@ -172,7 +177,8 @@ def readings_figure(
     trials : mapping of label to Trial
         An evaluation trial of each reading.
     """
-    fig, (ac, ae) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, layout="constrained")
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    ac, ae = fig.subplots(2, 1, sharex=True)
     for ax in (ac, ae):
         _shade(ax, t, phase)
         ax.grid(alpha=0.3)
