@@ -242,3 +242,31 @@ def test_bad_law_and_run_inputs_raise(traj):
         run_adaptive_repeated(StageA(), traj, AdaptiveParams(), 0)
     with pytest.raises(ValueError, match="seeds"):
         run_adaptive_repeated(StageA(), traj, AdaptiveParams(), 2, seeds=[1])
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match=rf"feedforward_advance .*got {bad!r}"):
+            run_adaptive(StageA(), traj, AdaptiveParams(), feedforward_advance=bad)
+    with pytest.raises(ValueError, match="feedforward_advance must be shorter"):
+        run_adaptive(StageA(), traj, AdaptiveParams(), feedforward_advance=traj.n)
+
+
+def test_feedforward_advance_sends_the_fixed_feedforward_early(traj):
+    # With the law disabled (eta = 0, no adaptation possible: theta bounds pinned at 0) the
+    # law's output is the fixed feedforward it receives: advanced by one sample, last held.
+    params = AdaptiveParams(eta=0.0, theta_min=0.0, theta_max=0.0)
+    tr = run_adaptive(StageA(StageAParams(**QUIET)), traj, params, feedforward_advance=1)
+    u = nominal_feedforward(NominalModelA(), traj)
+    assert_allclose(tr.trials[0].u_ff, np.append(u[1:], u[-1]), rtol=0, atol=1e-15)
+
+
+def test_feedforward_advance_removes_the_delay_bias_of_the_estimates(traj):
+    # Measured in the adaptive feedforward chapter: on the nominal machine with one sample of
+    # input delay, 10 warm-started runs leave the harmonics 0.24 N/V from theta* with the fixed
+    # feedforward on time, 0.07 N/V with it one sample early (the undelayed machine: 0.07).
+    machine = StageA(StageAParams(delay_samples=1))
+    star = ideal_theta(RippleParams(), 11.7)
+    err = {}
+    for adv in (0, 1):
+        run = run_adaptive_repeated(machine, traj, AdaptiveParams(), 10, feedforward_advance=adv)
+        err[adv] = np.max(np.abs(run.theta_final[1:] - star[1:]))
+    assert err[0] > 0.2
+    assert err[1] < 0.1

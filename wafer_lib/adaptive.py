@@ -48,6 +48,16 @@ Choices the paper leaves open, made here (evidence in the adaptive feedforward c
   as a real controller computes it; ``e[-1] = 0``, the loop starts at rest); Eq (25) is
   integrated by forward Euler, ``theta[k+1] = clip(theta[k] + Ts * theta_dot[k])``, the
   digital implementation the paper mentions; the plant stays exact (ZOH).
+* **Computation delay.** The law cannot see a delay between command and force. On a machine
+  with one sample of input delay the law still cancels the ripple (its compensation evaluated
+  at ``r[k]`` is felt at ``y[k+1]``, 0.02 rad of ripple phase at the scan velocity), and using
+  the previous sample's command as the regressor (the applied voltage) changes the estimates
+  by less than 0.005 N/V (10 and 40 warm-started runs). What biases them is the *fixed*
+  model feedforward arriving one sample late: the error it leaves during the acceleration is
+  not ripple, and the law fits it.
+  ``feedforward_advance`` (of :func:`run_adaptive_repeated`) sends the fixed feedforward that
+  many samples early, for a designer who knows the delay; with it the estimates on the
+  delayed machine converge like on the undelayed one (evidence in the chapter and the tests).
 * **Pitch.** ``P`` is the magnet pitch of the motor data sheet (24 mm for this stage's
   motor, :class:`wafer_lib.stage_a.RippleParams`), a known constant, not estimated.
 """
@@ -286,6 +296,7 @@ def run_adaptive(
     *,
     model: NominalModelA | None = None,
     seed: int = 0,
+    feedforward_advance: int = 0,
 ) -> AdaptiveRun:
     """Run one trial of ``machine`` with the nominal feedforward plus the adaptive law.
 
@@ -301,6 +312,9 @@ def run_adaptive(
         The nominal model for the fixed feedforward (default ``NominalModelA()``).
     seed : int
         Noise seed of the trial.
+    feedforward_advance : int
+        Samples by which the fixed feedforward is sent early (a known computation delay),
+        >= 0; see :func:`run_adaptive_repeated`.
 
     Returns
     -------
@@ -314,7 +328,15 @@ def run_adaptive(
     >>> run.theta.shape
     (1, 1228, 5)
     """
-    return run_adaptive_repeated(machine, reference, params, 1, model=model, seeds=[seed])
+    return run_adaptive_repeated(
+        machine,
+        reference,
+        params,
+        1,
+        model=model,
+        seeds=[seed],
+        feedforward_advance=feedforward_advance,
+    )
 
 
 def run_adaptive_repeated(
@@ -325,6 +347,7 @@ def run_adaptive_repeated(
     *,
     model: NominalModelA | None = None,
     seeds: ArrayLike | None = None,
+    feedforward_advance: int = 0,
 ) -> AdaptiveRun:
     """Run ``runs`` trials, each warm-started with the previous trial's final estimates.
 
@@ -342,6 +365,11 @@ def run_adaptive_repeated(
         Nominal model for the fixed feedforward (default ``NominalModelA()``).
     seeds : array_like of int, optional
         Noise seed of each run (default ``0, 1, ...``).
+    feedforward_advance : int
+        Send the fixed feedforward ``nominal_feedforward(model, reference)`` this many samples
+        early (its last value repeated at the end), >= 0; default 0. For a designer who knows
+        the machine's computation delay: on a machine with one sample of delay, 1 removes the
+        error the late feedforward leaves, which otherwise biases the estimates.
 
     Returns
     -------
@@ -354,13 +382,23 @@ def run_adaptive_repeated(
     between scans: run ``j + 1`` starts with ``theta`` where run ``j`` ended (the sliding
     surface restarts from rest, ``e[-1] = 0``). This is what "converged" means for the
     adaptive method in the comparison.
+
+    Examples
+    --------
+    >>> from wafer_lib.stage_a import StageAParams
+    >>> from wafer_lib.trajectory import scan_trajectory
+    >>> run = run_adaptive_repeated(StageA(StageAParams(delay_samples=1)), scan_trajectory(),
+    ...                             AdaptiveParams(), 2, feedforward_advance=1)
+    >>> run.theta.shape
+    (2, 1228, 5)
     """
     runs = _checks.positive_int("runs", runs)
     model = NominalModelA() if model is None else model
     seeds = list(range(runs)) if seeds is None else [int(s) for s in np.asarray(seeds).ravel()]
     if len(seeds) != runs:
         raise ValueError(f"seeds must have runs={runs} entries, got {len(seeds)}")
-    u_nom = nominal_feedforward(model, reference)
+    advance = _nonnegative_int("feedforward_advance", feedforward_advance)
+    u_nom = _advanced(nominal_feedforward(model, reference), advance)
     trials, thetas = [], []
     p = params
     for s in seeds:
@@ -514,6 +552,24 @@ def _bounds(name: str, value, n: int) -> NDArray[np.float64]:
     if arr.size != n:
         raise ValueError(f"{name} must be one number or {n} numbers (2N+1), got {value!r}")
     return arr.astype(float)
+
+
+def _nonnegative_int(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
+def _advanced(u: NDArray, samples: int) -> NDArray:
+    """Return ``u`` sent ``samples`` early: ``u[k + samples]``, the last value held."""
+    if samples == 0:
+        return u
+    if samples >= u.size:
+        raise ValueError(
+            f"feedforward_advance must be shorter than the reference ({u.size} samples), "
+            f"got {samples!r}"
+        )
+    return np.concatenate([u[samples:], np.repeat(u[-1:], samples)])
 
 
 def _with_theta0(params: AdaptiveParams, theta: NDArray) -> AdaptiveParams:
