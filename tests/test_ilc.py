@@ -41,6 +41,16 @@ def test_stable_alpha_range_is_two_over_first_markov_parameter():
     assert high == pytest.approx(2.0 / h1, rel=1e-12)
     neg = control.tf([-0.5], [1.0, -0.9], 1.0)  # h(1) = -0.5 -> (-4, 0)
     assert_allclose(ilc.stable_alpha_range(neg), (-4.0, 0.0))
+    assert_allclose(ilc.stable_alpha_range(huf, n_d=1), (low, high))
+
+
+def test_stable_alpha_range_rejects_a_wrong_n_d():
+    huf, _ = _stage()  # relative degree 1
+    with pytest.raises(ValueError, match=r"n_d must equal the relative degree of system, 1, got 2"):
+        ilc.stable_alpha_range(huf, n_d=2)
+    for bad in (-1, 1.0, True):
+        with pytest.raises(ValueError, match=r"n_d must be an integer >= 0, got"):
+            ilc.stable_alpha_range(huf, n_d=bad)
 
 
 def test_p_type_update_is_shifted_with_documented_tails():

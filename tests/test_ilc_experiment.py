@@ -134,7 +134,7 @@ def test_bad_parameters_raise_clear_errors():
         ie.run_ilc_experiment(machine, TRAJ, law, 0)
     with pytest.raises(ValueError, match=r"alpha must lie in \(0.0, "):
         ie.ilc_law("p_type", MODEL, TRAJ.n, alpha=2e7)
-    with pytest.raises(ValueError, match=r"cutoff_hz must .* got -5"):
+    with pytest.raises(ValueError, match=r"^q_cutoff_hz must lie in \(0.0, 1250.0\), got -5"):
         ie.ilc_law("norm_optimal", MODEL, TRAJ.n, q_cutoff_hz=-5.0)
     with pytest.raises(ValueError, match=r"name must be one of .*got 'pid'"):
         ie.ilc_law("pid", MODEL, TRAJ.n)

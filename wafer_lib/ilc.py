@@ -250,7 +250,9 @@ def stable_alpha_range(system: object, n_d: int | None = None) -> tuple[float, f
     system : control.StateSpace or control.TransferFunction
         Nominal process sensitivity :math:`H_{u_f}` (Eq 11), discrete-time SISO.
     n_d : int, optional
-        Relative degree; computed with :func:`wafer_lib.lifted.relative_degree` if omitted.
+        Relative degree. It is always computed with :func:`wafer_lib.lifted.relative_degree`;
+        a given n_d is only checked against it (ValueError if it differs), since Eq 12's
+        condition is about the first nonzero Markov parameter and no other.
 
     Returns
     -------
@@ -271,10 +273,16 @@ def stable_alpha_range(system: object, n_d: int | None = None) -> tuple[float, f
     [0.0, 4.0]
     """
     m = state_space_matrices(system)
-    nd = relative_degree(m) if n_d is None else n_d
+    nd = relative_degree(m)
+    if n_d is not None:
+        if isinstance(n_d, bool) or not isinstance(n_d, (int, np.integer)) or n_d < 0:
+            raise ValueError(f"n_d must be an integer >= 0, got {n_d!r}")
+        if n_d != nd:
+            raise ValueError(
+                f"n_d must equal the relative degree of system, {nd}, got {n_d!r} "
+                f"(h({n_d}) is not the first nonzero Markov parameter)"
+            )
     hn = float(impulse_response(m, nd + 1)[nd])
-    if hn == 0.0:
-        raise ValueError(f"n_d={nd!r} is not the relative degree: h(n_d) = 0")
     return (0.0, 2.0 / hn) if hn > 0 else (2.0 / hn, 0.0)
 
 

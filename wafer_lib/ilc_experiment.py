@@ -125,6 +125,8 @@ def ilc_law(
         raise ValueError(f"model must be a NominalModelA, got {model!r}")
     n = _checks.positive_int("n_samples", n_samples)
     huf = model.process_sensitivity()
+    if q_cutoff_hz is not None:  # checked here so that the error names this parameter
+        _checks.in_range("q_cutoff_hz", q_cutoff_hz, 0.0, 0.5 / model.Ts)
     q = None if q_cutoff_hz is None else q_filter(q_cutoff_hz, model.Ts, q_order)
     if name == "p_type":
         return p_type_law(huf, alpha, q=q)

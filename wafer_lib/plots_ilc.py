@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
@@ -25,6 +24,7 @@ __all__ = [
     "error_norm_figure",
     "iteration_response_figure",
     "feedforward_spectrum_figure",
+    "certificate_envelope_figure",
 ]
 
 
@@ -56,7 +56,8 @@ def p_type_frequency_figure(
         raise ValueError(f"zh must be finite with the shape of f_hz {f.shape}, got {z.shape}")
     if len(alphas) == 0:
         raise ValueError("alphas must hold at least one gain, got an empty sequence")
-    fig, (ar, am) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, layout="constrained")
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    ar, am = fig.subplots(2, 1, sharex=True)
     re = z.real
     zlabel = "z" if n_d == 1 else f"z^{{{n_d}}}"
     ar.semilogx(f, re, color="C0", label=rf"Re$({zlabel} H_{{u_f}})$")
@@ -107,7 +108,8 @@ def error_norm_figure(
     """
     if len(norms) == 0:
         raise ValueError("norms must hold at least one curve, got an empty mapping")
-    fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.subplots()
     for i, (name, vals) in enumerate(norms.items()):
         v = _checks.finite_array(f"norms[{name!r}]", vals)
         label = name if labels is None else labels.get(name, name)
@@ -154,7 +156,8 @@ def iteration_response_figure(
     f = _checks.finite_array("f_hz", f_hz)
     if len(responses) == 0:
         raise ValueError("responses must hold at least one curve, got an empty mapping")
-    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
     for i, (name, r) in enumerate(responses.items()):
         mag = np.abs(np.asarray(r, dtype=complex))
         if mag.shape != f.shape or not np.all(np.isfinite(mag)):
@@ -194,7 +197,8 @@ def feedforward_spectrum_figure(
     ts = _checks.positive("Ts", Ts)
     if len(signals) == 0:
         raise ValueError("signals must hold at least one signal, got an empty mapping")
-    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
     for i, (name, u) in enumerate(signals.items()):
         x = _checks.finite_array(f"signals[{name!r}]", u)
         omega, spec = one_sided_spectrum(x, ts)  # endpoint-detrended, as metric 6
@@ -208,6 +212,57 @@ def feedforward_spectrum_figure(
     ax.set_ylabel(r"$T_s|U_f|$ (V s)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
+    return fig
+
+
+def certificate_envelope_figure(
+    panels: Sequence[Mapping[str, Mapping[str, ArrayLike]]], ylabels: Sequence[str]
+) -> Figure:
+    """Simulated norms per iteration against the envelopes a certificate predicts, log scale.
+
+    Parameters
+    ----------
+    panels : sequence of mappings law -> (curve label -> array_like, shape (K,))
+        One axes per panel. In each law's mapping the key ``"simulated"`` is the simulated
+        norm per iteration (solid, markers); every other key is an envelope, e.g.
+        :math:`\\bar\\sigma^k \\|e_0\\|` (dashed, then dotted, in the law's colour). Values
+        must be finite and positive (log scale).
+    ylabels : sequence of str
+        Y-axis label per panel.
+
+    Returns
+    -------
+    Figure
+        The certificates of :func:`wafer_lib.ilc.convergence_certificate` (paper A, after
+        Eq 16: :math:`\\rho(M) < 1` stable, :math:`\\bar\\sigma(M) < 1` monotone) drawn as
+        :math:`c^k` times the initial norm over the simulated norms.
+    """
+    if len(panels) == 0 or len(panels) != len(ylabels):
+        raise ValueError(
+            f"panels and ylabels must be non-empty and of equal length, got {len(panels)} "
+            f"and {len(ylabels)}"
+        )
+    fig = Figure(figsize=(8, 3.6 * len(panels)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, panel, ylabel in zip(axes, panels, ylabels, strict=True):
+        for i, (law, curves) in enumerate(panel.items()):
+            if "simulated" not in curves:
+                raise ValueError(f"panel entry {law!r} must have a 'simulated' curve")
+            styles = iter(["--", ":", "-."])
+            for label, vals in curves.items():
+                v = _checks.finite_array(f"{law}[{label!r}]", vals)
+                if np.any(v <= 0):
+                    raise ValueError(f"{law}[{label!r}] must be positive (log scale), got {v!r}")
+                k = np.arange(v.size)
+                if label == "simulated":
+                    ax.semilogy(k, v, color=f"C{i}", lw=1.4, marker=".", label=f"{law}: simulated")
+                else:
+                    ax.semilogy(k, v, color=f"C{i}", lw=1.0, ls=next(styles),
+                                label=f"{law}: {label}")  # fmt: skip
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("iteration k")
     return fig
 
 
