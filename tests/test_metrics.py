@@ -450,3 +450,21 @@ def test_phase_list_and_array_agree():
     e = np.array([0.0, 2.0, -3.0])
     labels = ["acceleration", "scan", "scan"]
     assert_array_equal(M.peak_error_scan(e, labels), M.peak_error_scan(e, np.array(labels)))
+
+
+def test_band_floor_keeps_the_band_where_the_reference_has_content():
+    # e = 0.5 r plus white noise: where r has content, |E/R|^2 = 0.25; far beyond, the noise
+    # over a vanishing R dominates the literal integral (band_floor=0).
+    from wafer_lib.metrics import mean_squared_sensitivity
+
+    Ts = 1e-3
+    t = np.arange(2000) * Ts
+    r = np.exp(-(((t - 1.0) / 0.05) ** 2))  # smooth pulse: spectrum falls off fast
+    noise = 1e-9 * np.random.default_rng(0).standard_normal(t.size)
+    clean = mean_squared_sensitivity(r, 0.5 * r, Ts)
+    noisy = mean_squared_sensitivity(r, 0.5 * r + noise, Ts)
+    literal = mean_squared_sensitivity(r, 0.5 * r + noise, Ts, band_floor=0.0)
+    assert abs(noisy / clean - 1) < 0.05
+    assert literal > 100 * noisy
+    with pytest.raises(ValueError, match="band_floor must lie in"):
+        mean_squared_sensitivity(r, 0.5 * r, Ts, band_floor=1.0)

@@ -444,8 +444,9 @@ def mean_squared_sensitivity(
     *,
     detrend: str = "endpoints",
     reference_floor: float = 1e-12,
+    band_floor: float = 1e-4,
 ) -> float:
-    """Return metric 5, Eq (6): ``int_0^{w_Nyq} |E(jw) / R(jw)|^2 dw`` by the DFT (rad/s).
+    """Return metric 5, Eq (6): ``int |E(jw) / R(jw)|^2 dw`` over the reference's band (rad/s).
 
     Parameters
     ----------
@@ -462,6 +463,10 @@ def mean_squared_sensitivity(
         Bins with :math:`|R_k| \\le` ``reference_floor`` :math:`T_s \\sum_n |r[n]|` count as
         ``|R| = 0`` and are excluded; in ``[0, 1)``. The scale :math:`T_s \\sum_n |r[n]|` is an
         upper bound of every :math:`|R_k|` of the un-detrended reference.
+    band_floor : float, optional
+        Bins with :math:`|R_k| <` ``band_floor`` :math:`\\max_k |R_k|` are also excluded
+        (default 1e-4: 80 dB below the reference's peak); in ``[0, 1)``; 0 keeps every bin
+        above ``reference_floor``, the literal Eq (6).
 
     Returns
     -------
@@ -492,8 +497,12 @@ def mean_squared_sensitivity(
     The ratio :math:`E_k/R_k` estimates the sensitivity :math:`S(e^{jw_k T_s})` only where
     ``r`` has content well above the leakage of the window; elsewhere it is noise (or, for
     the raw DFT, the ratio of the two wrap-around jumps, about
-    :math:`(e[N-1]-e[0])/(r[N-1]-r[0])`, which is tiny for a tracking loop). The number is
-    therefore a property of the trial as much as of the loop, and depends strongly on
+    :math:`(e[N-1]-e[0])/(r[N-1]-r[0])`, which is tiny for a tracking loop). With every bin
+    kept (``band_floor=0``), the bins above the loop's bandwidth, where the smooth scan
+    reference has almost no content, carry over 99.9 % of the literal integral for paper A's
+    trials: the number then measures the measurement noise, not how much of the reference
+    reaches the error. The default ``band_floor`` keeps the band where the reference has
+    content (the sound reading of "mean squared sensitivity"); the number still depends on
     ``detrend``.
 
     References
@@ -516,12 +525,17 @@ def mean_squared_sensitivity(
     floor = _checks.nonnegative("reference_floor", reference_floor)
     if not floor < 1.0:
         raise ValueError(f"reference_floor must lie in [0, 1), got {reference_floor!r}")
+    rel = _checks.nonnegative("band_floor", band_floor)
+    if not rel < 1.0:
+        raise ValueError(f"band_floor must lie in [0, 1), got {band_floor!r}")
     _, R = one_sided_spectrum(r, Ts, detrend=detrend)
     _, E = one_sided_spectrum(e, Ts, detrend=detrend)
     weights = _bin_weights(R.size, 2 * (R.size - 1) == r.size)
     mag = np.abs(R)
     keep = mag > floor * Ts * np.sum(np.abs(r))
     keep[0] = False
+    if np.any(keep):
+        keep &= mag >= rel * np.max(mag[1:])
     if not np.any(keep):
         raise ValueError(
             f"reference must have spectral content above DC (after detrend={detrend!r}), got "
