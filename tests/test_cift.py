@@ -198,32 +198,40 @@ def test_predicted_stability_agrees_with_true_closed_loop_poles():
     )
 
 
-@pytest.fixture(scope="module")
-def stage():
-    machine = StageB()
-    ctrl = ift.NotchPIDParameterization()
-    meas = frf.measure_frf(
+def _coarse_frf(machine, ctrl, seed):
+    return frf.measure_frf(
         machine,
         ctrl.controller(ctrl.rho0),
         n_period=4000,
         n_transient=20000,
         n_experiments=2,
-        seed=1,
+        seed=seed,
     )
-    return machine, ctrl, meas
 
 
-def test_safety_invariant_on_a_constrained_run(stage):
-    machine, ctrl, meas = stage
+@pytest.fixture(scope="module")
+def stage():
+    machine = StageB()
+    ctrl = ift.NotchPIDParameterization()
+    return machine, ctrl, _coarse_frf(machine, ctrl, 1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 5])
+def test_safety_invariant_on_constrained_runs(seed):
+    # A coarse FRF and 3 iterations per seed (about 1 s each): the brief's "for any seed"
+    machine = StageB()
+    ctrl = ift.NotchPIDParameterization()
+    meas = _coarse_frf(machine, ctrl, seed)
     s = cift.CIFTSettings()
     before = machine.unstable_experiments
-    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 3, s, seed=2)
+    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 3, s, seed=seed)
     assert res.stopped == "" and res.iterations == 3
     assert res.experiments == 3 * 4
     assert res.unstable_experiments == machine.unstable_experiments - before == 0
     # the invariant: every applied controller predicted stable with g <= psi (here <= eps)
     assert res.max_g_applied_db <= s.psi_db
     assert np.all(res.g_db[1:] <= s.epsilon_db) and np.all(res.predicted_stable)
+    assert not res.any_predicted_unstable_applied
     b = sensitivity_bound_db(meas.f)
     for rho, g in zip(res.rho, res.g_db, strict=True):
         assert_allclose(g, cift.constraint_g_db(meas.P, ctrl.frf(rho, meas.f), b), atol=1e-9)
@@ -232,6 +240,42 @@ def test_safety_invariant_on_a_constrained_run(stage):
         assert len(acc) <= 1 and all(c.g_db <= s.epsilon_db and c.stable for c in acc)
     assert res.step_sizes.shape == (3,) and res.rho.shape == (4, 13) and res.errors.shape[0] == 4
     assert_allclose(res.cost_total, res.cost + cift.penalty_cost(res.g_db, s.alpha_si))
+    # effective step = gamma x clip (fraction of the full Gauss-Newton step): at most gamma,
+    # and the applied relative change is at most gamma x the trust-region cap
+    rel = np.abs(np.diff(res.rho, axis=0) / res.rho[:-1]).max(axis=1)
+    eff = res.effective_step_sizes
+    assert np.all(eff <= res.step_sizes + 1e-15) and np.all(eff > 0)
+    assert np.all(rel <= res.step_sizes * s.max_relative_change * (1 + 1e-9))
+
+
+def test_predicted_unstable_candidate_with_small_g_is_rejected():
+    # evaluate says g = 0 dB (would pass g <= eps) but predicted unstable: never accepted
+    seen = []
+
+    def evaluate(rho):
+        seen.append(rho.copy())
+        return 0.0, False
+
+    s = cift.CIFTSettings(step_rule="paper", max_refinements=5)
+    res = cift.candidate_search([1.0], [-1.0], [[1.0]], evaluate, lambda r: np.zeros(1), s)
+    assert not res.accepted and res.gamma == 0.0 and res.rho.tolist() == [1.0]
+    assert not any(c.accepted for c in res.candidates)
+    # treated like g > psi: gamma halved after every candidate (Remark 6)
+    assert [c.gamma for c in res.candidates] == [1.0, 0.5, 0.25, 0.125, 0.0625]
+    assert res.effective_step == 0.0
+
+
+def test_effective_step_sizes_of_plain_trust_region_run(stage):
+    machine, ctrl, meas = stage
+    s = cift.CIFTSettings(constrained=False)
+    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 2, s, seed=3)
+    rel = np.abs(np.diff(res.rho, axis=0) / res.rho[:-1]).max(axis=1)
+    # full Gauss-Newton steps change rho by tens of percent: the 5 % clip is active
+    assert np.all(res.step_sizes == 1.0) and np.all(res.effective_step_sizes < 1.0)
+    assert_allclose(rel, s.max_relative_change, rtol=1e-9)  # clipped to the cap exactly
+    full = cift.CIFTSettings(constrained=False, step_rule="paper")
+    res2 = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, full, seed=3)
+    assert_allclose(res2.effective_step_sizes, res2.step_sizes)
 
 
 def test_unconstrained_paper_steps_record_the_machine_count(stage):
@@ -258,6 +302,7 @@ def test_unconstrained_paper_steps_record_the_machine_count(stage):
         ({"max_refinements": 0}, "max_refinements"),
         ({"step_rule": "newton"}, "step_rule"),
         ({"max_relative_change": 0.0}, "max_relative_change"),
+        ({"max_relative_change": 10.0}, "max_relative_change"),
         ({"refine_on_stall": 1}, "refine_on_stall"),
         ({"stall_db": -1.0}, "stall_db"),
         ({"constrained": "yes"}, "constrained"),
@@ -288,4 +333,40 @@ def test_bad_run_arguments_raise(stage):
         cift.penalty_cost([1.0], 0.0)
     with pytest.raises(ValueError, match="controller"):
         cift.run_constrained_ift(machine, object(), meas, ctrl.rho0, 1)
+    for gamma in (5.0, 0.0, -1.0):
+        with pytest.raises(ValueError, match="gamma"):
+            cift.refined_step_size(gamma, 0.3)
+    with pytest.raises(ValueError, match="g_db"):
+        cift.refined_step_size(0.5, float("nan"))
+
+
+class _FRF:
+    def __init__(self, f, P):
+        self.f, self.P = f, P
+
+
+@pytest.mark.parametrize(
+    "f_mod, P_mod, match",
+    [
+        (lambda f: f[::-1], None, "frf.f must be strictly increasing"),
+        (lambda f: np.r_[0.0, f[1:]], None, "frf.f must be strictly increasing"),
+        (lambda f: np.r_[f[:-1], 5000.0], None, "frf.f must be strictly increasing"),
+        (lambda f: f[:0], lambda P: P[:0], "frf.f must be a non-empty"),
+        (None, lambda P: np.r_[P[:-1], np.nan], "frf.f and frf.P must be finite"),
+        (lambda f: np.r_[f[:-1], np.inf], None, "frf.f and frf.P must be finite"),
+        (None, lambda P: P[:-1], "frf.P must have the shape"),
+    ],
+)
+def test_bad_frf_raises_naming_frf(stage, f_mod, P_mod, match):
+    machine, ctrl, meas = stage
+    f = meas.f if f_mod is None else f_mod(meas.f)
+    P = meas.P if P_mod is None else P_mod(meas.P)
+    n0 = machine.experiments
+    with pytest.raises(ValueError, match=match):
+        cift.run_constrained_ift(machine, ctrl, _FRF(f, P), ctrl.rho0, 1)
+    with pytest.raises(ValueError, match="frf must have"):
+        cift.run_constrained_ift(machine, ctrl, object(), ctrl.rho0, 1)
+    with pytest.raises(ValueError, match="bound_db"):
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, bound_db=np.zeros(3))
+    assert machine.experiments == n0
     assert NotchPIDParams().n_rho == 13

@@ -247,3 +247,65 @@ def test_bad_inputs_raise_naming_parameter():
         CTRL.controller(-RHO0)
     with pytest.raises(ValueError, match="base"):
         NotchPIDParameterization(base="x")
+
+
+class _CountingMSD(_MassSpringDamper):
+    """The mass-spring-damper with a machine count of unstable experiments, already 4 before
+    the run (earlier experiments) and +1 for every experiment with kp above 1e6 (a stand-in
+    criterion)."""
+
+    def __init__(self):
+        super().__init__()
+        self.unstable_experiments = 4
+
+    def run(self, controller, w=None, *, seed):
+        self.unstable_experiments += int(controller[0] > 1e6)
+        return super().run(controller, w, seed=seed)
+
+
+def test_run_ift_counts_only_its_own_unstable_experiments():
+    machine, ctrl = _CountingMSD(), _DiscretePI()
+    run = run_ift(machine, ctrl, [2000.0, 2.0e5], iterations=2, gamma=1.0, seed=0)
+    assert run.unstable_experiments == 0 and machine.unstable_experiments == 4
+    run2 = run_ift(machine, ctrl, [2.0e6, 2.0e5], iterations=1, gamma=1.0, seed=0)
+    # 3 IFT experiments at kp = 2e6; the final one depends on the step
+    assert run2.unstable_experiments == machine.unstable_experiments - 4 >= 3
+
+
+def test_constrained_ift_on_the_second_machine_with_its_own_bound():
+    # General cift: mass-spring-damper + PI, FRF from the sampled model (a stand-in for a
+    # measurement), a flat bound of 6 dB; every applied controller is predicted within eps.
+    from wafer_lib import cift
+
+    machine, ctrl = _MassSpringDamper(noise_std=1e-6), _DiscretePI()
+    f = np.linspace(1.0, 499.0, 499)
+    z = np.exp(2j * np.pi * f * ctrl.T)
+    P = np.array(
+        [machine.Cd @ np.linalg.solve(zk * np.eye(2) - machine.Ad, machine.Bd) for zk in z]
+    )
+
+    class _PIFRF(_DiscretePI):
+        def frf(self, rho, f_):
+            zz = np.exp(2j * np.pi * np.asarray(f_) * self.T)
+            return rho[0] + rho[1] * self.T / (1.0 - 1.0 / zz)
+
+    c = _PIFRF()
+
+    class _Meas:
+        pass
+
+    meas = _Meas()
+    meas.f, meas.P = f, P
+    bound = np.full(f.size, 6.0)
+    rho0 = np.array([2000.0, 2.0e5])
+    g0 = float(cift.constraint_g_db(P, c.frf(rho0, f), bound))
+    s = cift.CIFTSettings()
+    res = cift.run_constrained_ift(machine, c, meas, rho0, 4, s, seed=0, bound_db=bound)
+    assert g0 <= s.psi_db and res.stopped == ""
+    assert np.all(res.g_db[1:] <= s.epsilon_db) and np.all(res.predicted_stable)
+    assert res.cost[-1] < res.cost[0]
+    for rho, g in zip(res.rho, res.g_db, strict=True):
+        assert_allclose(g, cift.constraint_g_db(P, c.frf(rho, f), bound), atol=1e-12)
+    # the default bound is paper B's S_b, a different result on this grid
+    res_b = cift.run_constrained_ift(machine, c, meas, rho0, 1, s, seed=0)
+    assert not np.isclose(res_b.g_db[0], res.g_db[0])

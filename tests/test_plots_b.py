@@ -66,6 +66,37 @@ def test_controller_bode_and_sensitivity_figures():
     _render(fig)
 
 
+def test_sensitivity_comparison_figure_draws_several_runs_and_g_history():
+    S0 = 1 / (1 + P * C0)
+    b = sensitivity_bound_db(F)
+    runs = {"plain IFT, full steps": 3 * S0, "plain IFT, trust region": 2 * S0}
+    g = {"plain IFT, full steps": [0.0, 4.5, 22.1], "constrained IFT": [0.0, 0.3, 0.4, 0.5]}
+    fig = plots_b.sensitivity_comparison_figure(F, runs, S0, b, 0.5, g_history=g, psi_db=1.0)
+    a0, a1 = fig.axes
+    assert [ln.get_label() for ln in a0.lines][:3] == [*runs, "constrained IFT"]
+    assert_allclose(a0.lines[0].get_ydata(), 20 * np.log10(np.abs(3 * S0)))
+    assert_allclose(a1.lines[0].get_ydata(), [0.0, 4.5, 22.1])
+    assert_allclose(a1.lines[1].get_xdata(), [0, 1, 2, 3])
+    assert_allclose([a1.lines[2].get_ydata()[0], a1.lines[3].get_ydata()[0]], [0.5, 1.0])
+    _render(fig)
+
+
+def test_plant_frf_phase_is_anchored_to_the_reference_branch():
+    # the mass line's phase is near 180 deg; a noisy lowest line at -179 deg puts the
+    # unwrapped measured phase on the branch 360 deg below the reference
+    Pm = P.copy()
+    Pm[0] = abs(P[0]) * np.exp(1j * np.radians(-179.0))
+    ph_ref = np.degrees(np.unwrap(np.angle(P)))
+    k = int(np.argmin(np.abs(F - 100.0)))
+    raw = np.degrees(np.unwrap(np.angle(Pm)))
+    assert_allclose(raw[k] - ph_ref[k], -360.0, atol=1e-6)  # the defect being fixed
+    out = plots_b.anchored_phase_deg(F, Pm, F, ph_ref)
+    assert_allclose(out[1:], ph_ref[1:], atol=1e-9)
+    fig = plots_b.plant_frf_figure(F, Pm, P)
+    assert_allclose(fig.axes[1].lines[0].get_ydata()[1:], ph_ref[1:], atol=1e-9)
+    _render(fig)
+
+
 def test_nyquist_figure_draws_loops_and_the_disk():
     L = P * C0
     fig = plots_b.nyquist_figure({"i = 0": L}, margin_db=9.5)

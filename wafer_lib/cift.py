@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wafer_lib import _checks
+from wafer_lib import _checks, ift
 from wafer_lib.notch_pid import (
     NotchPIDParams,
     controller_cascade,
@@ -132,7 +132,7 @@ class CIFTSettings:
     rel_step: float = 0.01  # central-difference step h_j = rel_step * rho_j, Eqs (27)-(28)
     max_refinements: int = 40  # candidates evaluated per iteration before giving up
     step_rule: str = "trust_region"  # "paper": Eq (7) as is; "trust_region": safeguard
-    max_relative_change: float = 0.05  # trust region: max |d rho_j / rho_j| per step (-)
+    max_relative_change: float = 0.05  # trust region: max |d rho_j / rho_j| per step, (0, 1]
     refine_on_stall: bool = True  # safeguard: refine gamma when eps < g <= psi stops falling
     stall_db: float = 0.02  # "stops falling": g fell by less than this since the last (dB)
     constrained: bool = True  # False: plain IFT (no FRF check, every candidate applied)
@@ -152,7 +152,11 @@ class CIFTSettings:
         _checks.in_range("rel_step", self.rel_step, 0.0, 0.5)
         _checks.positive_int("max_refinements", self.max_refinements)
         _checks.one_of("step_rule", self.step_rule, STEP_RULES)
-        _checks.positive("max_relative_change", self.max_relative_change)
+        _checks.in_range("max_relative_change", self.max_relative_change, 0.0, 1.0, closed=True)
+        if self.max_relative_change == 0.0:
+            raise ValueError(
+                f"max_relative_change must lie in (0, 1], got {self.max_relative_change!r}"
+            )
         if not isinstance(self.refine_on_stall, bool):
             raise ValueError(f"refine_on_stall must be a bool, got {self.refine_on_stall!r}")
         _checks.nonnegative("stall_db", self.stall_db)
@@ -174,6 +178,7 @@ class Candidate:
     g_db: float  # predicted g of Eq (22) (dB); inf if the controller is invalid
     stable: bool  # predicted closed-loop stability from the FRF
     accepted: bool  # g <= eps and predicted stable
+    effective_step: float = math.nan  # gamma x trust-region clip factor (-); = gamma if no clip
 
 
 @dataclass(frozen=True)
@@ -185,6 +190,7 @@ class CandidateSearch:
     g_db: float  # predicted g of rho (dB)
     accepted: bool  # a candidate was accepted
     candidates: tuple[Candidate, ...]  # every candidate evaluated, in order
+    effective_step: float = 0.0  # gamma x trust-region clip factor of the accepted one (-)
 
 
 @dataclass(frozen=True)
@@ -198,6 +204,7 @@ class CIFTResult:
     g_db: NDArray[np.float64]  # (I + 1,) predicted g of rho_i on the FRF (dB), Eq 22
     predicted_stable: NDArray[np.bool_]  # (I + 1,) FRF-predicted stability of rho_i
     step_sizes: NDArray[np.float64]  # (I,) gamma of the step rho_i -> rho_{i+1}
+    effective_step_sizes: NDArray[np.float64]  # (I,) gamma x trust-region clip factor (-)
     searches: tuple[CandidateSearch, ...]  # (I,) candidate searches (empty if unconstrained)
     errors: NDArray[np.float64]  # (I + 1, N) experiment I's error in the window at rho_i (m)
     experiments: int  # machine experiments run
@@ -488,30 +495,22 @@ def gauss_newton_step(
     -------
     ndarray, shape (m,)
 
+    Notes
+    -----
+    The full step is :func:`wafer_lib.ift.gauss_newton_step` (one validated implementation,
+    solved in relative coordinates) with gamma = 1; the trust region scales it by the clip
+    factor :math:`c = \\min(1, \\text{max\\_relative\\_change} / \\max_j|\\Delta\\rho_j/\\rho_j|)`,
+    then gamma: the effective step is :math:`\\gamma c`.
+
     Examples
     --------
     >>> gauss_newton_step([2.0, 0.0], np.eye(2), [1.0, 1.0]).tolist()
-    [-2.0, -0.0]
+    [-2.0, 0.0]
     >>> gauss_newton_step([2.0, 0.0], np.eye(2), [1.0, 1.0], 0.5, 0.1).tolist()
-    [-0.05, -0.0]
+    [-0.05, 0.0]
     """
-    g = _checks.finite_array("gradient", gradient)
-    H = _checks.finite_array("hessian", hessian, ndim=2)
-    r = _checks.finite_array("rho", rho)
-    gam = _checks.in_range("gamma", gamma, 0.0, 1.0, closed=True)
-    D = np.abs(r)
-    Hs = H * np.outer(D, D)
-    gs = g * D
-    try:
-        x = -np.linalg.solve(Hs, gs)
-    except np.linalg.LinAlgError:
-        x = -np.linalg.lstsq(Hs, gs, rcond=None)[0]
-    if max_relative_change is not None:
-        lim = _checks.positive("max_relative_change", max_relative_change)
-        big = float(np.max(np.abs(x))) if x.size else 0.0
-        if big > lim:
-            x = x * (lim / big)
-    return gam * D * x
+    step, _ = _clipped_step(gradient, hessian, rho, gamma, max_relative_change)
+    return step
 
 
 def refined_step_size(gamma: float, g_db: float, settings: CIFTSettings | None = None) -> float:
@@ -527,6 +526,15 @@ def refined_step_size(gamma: float, g_db: float, settings: CIFTSettings | None =
     [1.0, 0.25, 0.125]
     """
     s = CIFTSettings() if settings is None else settings
+    gamma = _checks.in_range("gamma", gamma, 0.0, 1.0, closed=True)
+    if gamma == 0.0:
+        raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
+    if (
+        isinstance(g_db, bool)
+        or not isinstance(g_db, (int, float, np.floating, np.integer))
+        or (math.isnan(g_db))
+    ):
+        raise ValueError(f"g_db must be a number (inf allowed), got {g_db!r}")
     if g_db <= s.epsilon_db:
         return s.gamma0
     if g_db <= s.psi_db:
@@ -639,12 +647,13 @@ def candidate_search(
     cands: list[Candidate] = []
     g_prev = math.inf
     for _ in range(s.max_refinements):
-        c = r0 + gauss_newton_step(grad, H, r0, gamma, tr)  # Eq (7), always from rho_i
+        step, clip = _clipped_step(grad, H, r0, gamma, tr)
+        c = r0 + step  # Eq (7), always from rho_i
         g, stable = evaluate(c)
         ok = bool(stable and g <= s.epsilon_db)
-        cands.append(Candidate(c, gamma, float(g), bool(stable), ok))
+        cands.append(Candidate(c, gamma, float(g), bool(stable), ok, gamma * clip))
         if ok:
-            return CandidateSearch(c, gamma, float(g), True, tuple(cands))
+            return CandidateSearch(c, gamma, float(g), True, tuple(cands), gamma * clip)
         if stable and g <= s.psi_db:
             # step 2 from step 4: Eqs (29)-(30) and (27)-(28) at the candidate, then (25)-(26)
             grad_e = reestimated_gradient(ge, He, r0, c)
@@ -668,6 +677,7 @@ def run_constrained_ift(
     settings: CIFTSettings | None = None,
     seed: int = 0,
     estimate_fn: Callable[..., Any] | None = None,
+    bound_db: ArrayLike | None = None,
 ) -> CIFTResult:
     """Run (constrained) IFT on a machine; no unsafe controller is ever applied.
 
@@ -693,6 +703,10 @@ def run_constrained_ift(
     estimate_fn : callable, optional
         ``estimate_fn(machine, controller, rho, rng_or_seed=...) -> IFTEstimate``;
         :func:`wafer_lib.ift.ift_estimate` if omitted.
+    bound_db : array_like, shape (F,), optional
+        The sensitivity bound S_b (dB) on ``frf.f``; paper B's
+        :func:`wafer_lib.stage_b.sensitivity_bound_db` if omitted (give it for another
+        plant).
 
     Returns
     -------
@@ -702,7 +716,9 @@ def run_constrained_ift(
     Raises
     ------
     ValueError
-        For bad settings, or (constrained) if rho0 is predicted unstable or has g > psi.
+        For bad settings, a bad ``frf`` (non-finite P or f, f not strictly increasing in
+        (0, 1/(2T)), empty), a ``bound_db`` not matching ``frf.f``, or (constrained) if rho0 is
+        predicted unstable or has g > psi.
     """
     s = CIFTSettings() if settings is None else settings
     if not isinstance(s, CIFTSettings):
@@ -715,11 +731,13 @@ def run_constrained_ift(
 
         estimate_fn = ift.ift_estimate
     r0 = _checks.finite_array("rho0", rho0)
-    f = _checks.finite_array("frf.f", np.asarray(frf.f, dtype=float))
-    P = np.asarray(frf.P, dtype=complex)
-    if P.shape != f.shape:
-        raise ValueError(f"frf.P must have the shape of frf.f {f.shape}, got {P.shape}")
-    bound = sensitivity_bound_db(f)
+    f, P = _checked_frf(frf, _sampling_time(controller))
+    if bound_db is None:
+        bound = sensitivity_bound_db(f)
+    else:
+        bound = _checks.finite_array("bound_db", bound_db)
+        if bound.shape != f.shape:
+            raise ValueError(f"bound_db must have the shape of frf.f {f.shape}, got {bound.shape}")
     frfs = _controller_frfs(controller, f)
     n_ref = nyquist_crossings(P * frfs(r0[None, :])[0])
 
@@ -743,6 +761,7 @@ def run_constrained_ift(
         )
     count0 = _machine_counts(machine)
     rhos, costs, gs, stables, errs, steps, searches = [r0], [], [g_start], [st_start], [], [], []
+    eff: list[float] = []
     tr = s.max_relative_change if s.step_rule == "trust_region" else None
     stopped = ""
     for i in range(n_iter + 1):
@@ -762,10 +781,11 @@ def run_constrained_ift(
         if s.constrained:
             search = candidate_search(rho, grad, H, evaluate, grad_g, s)
             searches.append(search)
-            new, gam = search.rho, search.gamma
+            new, gam, e_step = search.rho, search.gamma, search.effective_step
         else:
             gam = s.gamma0
-            new = rho + gauss_newton_step(grad, H, rho, gam, tr)
+            step, clip = _clipped_step(grad, H, rho, gam, tr)
+            new, e_step = rho + step, gam * clip
         g_new, st_new = evaluate(new)
         if not np.isfinite(g_new):
             stopped = f"iteration {i + 1}: rho has no valid controller"
@@ -774,6 +794,7 @@ def run_constrained_ift(
         gs.append(g_new)
         stables.append(st_new)
         steps.append(gam)
+        eff.append(e_step)
     count1 = _machine_counts(machine)
     rho_arr = np.array(rhos[: len(costs)])
     g_arr = np.array(gs[: len(costs)])
@@ -788,6 +809,7 @@ def run_constrained_ift(
         g_db=g_arr,
         predicted_stable=st_arr,
         step_sizes=np.array(steps[: len(costs) - 1], dtype=float),
+        effective_step_sizes=np.array(eff[: len(costs) - 1], dtype=float),
         searches=tuple(searches),
         errors=np.array([e[:n_err] for e in errs]),
         experiments=count1[0] - count0[0],
@@ -806,6 +828,52 @@ def _pad3(c: tuple[float, ...]) -> NDArray:
     out = np.zeros(3)
     out[3 - len(c) :] = c
     return out
+
+
+def _clipped_step(
+    gradient: ArrayLike,
+    hessian: ArrayLike,
+    rho: ArrayLike,
+    gamma: float,
+    max_relative_change: float | None,
+) -> tuple[NDArray[np.float64], float]:
+    """Return (gamma x clip x full Gauss-Newton step, clip factor in (0, 1])."""
+    r = _checks.finite_array("rho", rho)
+    gam = _checks.in_range("gamma", gamma, 0.0, 1.0, closed=True)
+    full = ift.gauss_newton_step(gradient, hessian, r, 1.0) - r
+    clip = 1.0
+    if max_relative_change is not None:
+        lim = _checks.positive("max_relative_change", max_relative_change)
+        big = float(np.max(np.abs(full) / np.abs(r))) if full.size else 0.0
+        if big > lim:
+            clip = lim / big
+    return gam * clip * full, clip
+
+
+def _sampling_time(controller: Any) -> float:
+    return float(getattr(controller, "T", getattr(controller, "Ts", 1e-4)))
+
+
+def _checked_frf(frf: Any, T: float) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """Validate a measured FRF: finite P and f, f strictly increasing in (0, 1/(2T))."""
+    try:
+        f = np.asarray(frf.f, dtype=float)
+        P = np.asarray(frf.P, dtype=complex)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(f"frf must have numeric arrays .f and .P, got {frf!r}") from exc
+    if f.ndim != 1 or f.size == 0:
+        raise ValueError(f"frf.f must be a non-empty 1-d array, got shape {f.shape}")
+    if P.shape != f.shape:
+        raise ValueError(f"frf.P must have the shape of frf.f {f.shape}, got {P.shape}")
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(P))):
+        raise ValueError("frf.f and frf.P must be finite (no nan or inf in the measured FRF)")
+    nyq = 0.5 / T
+    if not (f[0] > 0.0 and f[-1] < nyq and np.all(np.diff(f) > 0.0)):
+        raise ValueError(
+            f"frf.f must be strictly increasing within (0, {nyq:g}) Hz, got "
+            f"[{f[0]:g}, ..., {f[-1]:g}] Hz"
+        )
+    return f, P
 
 
 def _iteration_seed(seed: int, i: int) -> int:

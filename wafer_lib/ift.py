@@ -469,6 +469,7 @@ def run_ift(
     rho = _rho_vector(rho0, controller)
     controller.controller(rho)  # a bad rho0 raises here
     master = np.random.default_rng(seed)
+    unstable0 = getattr(machine, "unstable_experiments", None)  # the machine's count so far
     rhos, costs, grads, steps = [rho], [], [], []
     n_exp, stopped = 0, ""
     for _ in range(its):
@@ -513,7 +514,9 @@ def run_ift(
         gradients=np.array(grads).reshape(-1, m),
         step_sizes=np.array(steps, dtype=float),
         experiments=n_exp,
-        unstable_experiments=int(getattr(machine, "unstable_experiments", -1)),
+        unstable_experiments=(
+            -1 if unstable0 is None else int(machine.unstable_experiments) - int(unstable0)
+        ),
         stopped=stopped,
     )
 

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "plant_frf_figure",
+    "anchored_phase_deg",
     "parameter_convergence_figure",
     "controller_bode_figure",
     "sensitivity_figure",
@@ -34,23 +35,34 @@ def plant_frf_figure(
     P_measured: ArrayLike,
     P_reference: ArrayLike | None = None,
     f_reference: ArrayLike | None = None,
+    anchor_hz: float = 100.0,
 ) -> Figure:
     """Fig 3: Bode diagram of the plant, measured FRF (dots) and an optional reference curve.
 
     Axes: ``fig.axes[0]`` magnitude (dB), ``fig.axes[1]`` phase (deg); line 0 of each is the
     measured FRF, line 1 the reference (e.g. the simulated machine's true plant).
+
+    The measured phase is unwrapped from the lowest line, where the SNR is poor, so a noisy
+    low-frequency line can put it on another 360 deg branch than the reference. With a
+    reference, the measured phase is shifted by the multiple of 360 deg that makes it agree
+    with the reference at the line nearest ``anchor_hz`` (a high-SNR line; 100 Hz by
+    default), see :func:`anchored_phase_deg`.
     """
     fr = np.asarray(f, dtype=float)
     Pm = np.asarray(P_measured)
     fig = Figure(figsize=(8, 5.5), layout="constrained")
     am, ap = fig.subplots(2, 1, sharex=True)
     am.semilogx(fr, _db(Pm), ".", ms=1.5, color="C0", label="measured FRF (closed loop)")
-    ap.semilogx(fr, _phase_deg(Pm), ".", ms=1.5, color="C0")
+    ph_m = _phase_deg(Pm)
     if P_reference is not None:
         fref = fr if f_reference is None else np.asarray(f_reference, dtype=float)
         Pr = np.asarray(P_reference)
+        ph_r = _phase_deg(Pr)
+        ph_m = anchored_phase_deg(fr, Pm, fref, ph_r, anchor_hz)
+    ap.semilogx(fr, ph_m, ".", ms=1.5, color="C0")
+    if P_reference is not None:
         am.semilogx(fref, _db(Pr), "-", lw=1.0, color="C3", label="true plant (simulation)")
-        ap.semilogx(fref, _phase_deg(Pr), "-", lw=1.0, color="C3")
+        ap.semilogx(fref, ph_r, "-", lw=1.0, color="C3")
     am.set_ylabel("|P| (dB re 1 m/N)")
     ap.set_ylabel("phase (deg)")
     ap.set_xlabel("frequency (Hz)")
@@ -58,6 +70,39 @@ def plant_frf_figure(
     for ax in (am, ap):
         ax.grid(alpha=0.3, which="both")
     return fig
+
+
+def anchored_phase_deg(
+    f: ArrayLike,
+    P: ArrayLike,
+    f_reference: ArrayLike,
+    phase_reference_deg: ArrayLike,
+    anchor_hz: float = 100.0,
+) -> NDArray[np.float64]:
+    """Return the unwrapped phase of P (deg) on the 360 deg branch of a reference at anchor_hz.
+
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+        Increasing frequencies of P (Hz).
+    P : array_like of complex, shape (F,)
+    f_reference, phase_reference_deg : array_like, shape (G,)
+        Reference phase curve (deg, unwrapped) on increasing frequencies.
+    anchor_hz : float
+        Frequency at which the branches are matched (the line of ``f`` nearest to it).
+
+    Examples
+    --------
+    >>> f = np.array([1.0, 100.0, 200.0])
+    >>> P = np.exp(1j * np.radians([-170.0, -180.0, -190.0]))
+    >>> anchored_phase_deg(f, P, f, [-530.0, -540.0, -550.0]).round(1).tolist()
+    [-530.0, -540.0, -550.0]
+    """
+    fr = np.asarray(f, dtype=float)
+    ph = _phase_deg(np.asarray(P))
+    k = int(np.argmin(np.abs(fr - anchor_hz)))
+    ref = float(np.interp(fr[k], np.asarray(f_reference, dtype=float), phase_reference_deg))
+    return ph - 360.0 * np.round((ph[k] - ref) / 360.0)
 
 
 def parameter_convergence_figure(
@@ -165,21 +210,60 @@ def sensitivity_figure(
 
 def sensitivity_comparison_figure(
     f: ArrayLike,
-    S_unconstrained: ArrayLike,
+    S_unconstrained: ArrayLike | Mapping[str, ArrayLike],
     S_constrained: ArrayLike,
     bound_db: ArrayLike,
     epsilon_db: float = 0.5,
+    g_history: Mapping[str, ArrayLike] | None = None,
+    psi_db: float = 1.0,
 ) -> Figure:
     """Fig 8: |S| after IFT without constraint and after constrained IFT, with S_b, S_b + eps.
 
-    Lines of ``fig.axes[0]``: unconstrained, constrained, S_b, S_b + eps.
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+    S_unconstrained : array_like (F,) or mapping of label to array (F,)
+        Sensitivity after plain IFT; a mapping draws several plain runs (e.g. the paper's full
+        steps and the trust-region steps). A bare array is labelled "IFT (no constraint)".
+    S_constrained : array_like, shape (F,)
+    bound_db : array_like, shape (F,)
+    epsilon_db : float
+    g_history : mapping of label to array (I + 1,), optional
+        Predicted g (dB) per applied iteration of each run; drawn in a second axes
+        (``fig.axes[1]``, one line per entry in order, then the eps and psi levels).
+    psi_db : float
+        Level drawn in the g panel.
+
+    Lines of ``fig.axes[0]``: the unconstrained run(s) in order, constrained, S_b, S_b + eps.
     """
-    return sensitivity_figure(
-        f,
-        {"IFT (no constraint)": S_unconstrained, "constrained IFT": S_constrained},
-        bound_db,
-        epsilon_db,
+    unc = (
+        dict(S_unconstrained)
+        if isinstance(S_unconstrained, Mapping)
+        else {"IFT (no constraint)": S_unconstrained}
     )
+    curves = {**unc, "constrained IFT": S_constrained}
+    fig = sensitivity_figure(f, curves, bound_db, epsilon_db)
+    if g_history is None:
+        return fig
+    fig.set_size_inches(8, 7)
+    ax = fig.axes[0]
+    gs = ax.get_gridspec() if hasattr(ax, "get_gridspec") else None
+    if gs is not None:
+        new_gs = gs.figure.add_gridspec(2, 1, height_ratios=[3, 2])
+        ax.set_subplotspec(new_gs[0])
+        ag = fig.add_subplot(new_gs[1])
+    else:  # pragma: no cover - matplotlib always has a gridspec for subplots()
+        ag = fig.add_subplot(2, 1, 2)
+    for k, (label, g) in enumerate(g_history.items()):
+        gv = np.asarray(g, dtype=float)
+        ag.plot(np.arange(gv.size), gv, "o-", color=f"C{k}", ms=4, lw=1.0, label=label)
+    ag.axhline(epsilon_db, color="k", ls="--", lw=1.0, label=r"$\epsilon$")
+    ag.axhline(psi_db, color="k", ls=":", lw=1.0, label=r"$\psi$")
+    ag.set_xlabel("iteration i (applied controllers)")
+    ag.set_ylabel("predicted g (dB)")
+    ag.legend(fontsize=8)
+    ag.grid(alpha=0.3)
+    return fig
 
 
 def nyquist_figure(
