@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wafer_lib import _checks
+from wafer_lib.trajectory import PHASES  # the labels a sample may carry (paper A, Fig 2)
 
 __all__ = [
     "PHASES",
@@ -63,8 +64,6 @@ __all__ = [
     "paper_a_metrics",
 ]
 
-#: Phase labels a sample may carry, in trajectory order (paper A, Fig 2).
-PHASES: tuple[str, ...] = ("rest", "acceleration", "scan")
 
 #: Detrending applied before a DFT: ``"endpoints"`` (default) or ``"none"`` (raw DFT).
 DETRENDS: tuple[str, ...] = ("endpoints", "none")
