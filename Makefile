@@ -35,13 +35,13 @@ BUILD := build
 NOTEBOOKS := $(sort $(wildcard notebooks/*.ipynb))
 NAMES := $(patsubst notebooks/%.ipynb,%,$(NOTEBOOKS))
 EXECUTED := $(NAMES:%=$(BUILD)/executed/%.ipynb)
-LIB := $(sort $(wildcard wafer_lib/*.py))
+LIB := $(sort $(shell find wafer_lib -name "*.py" -not -path "*/__pycache__/*"))
 # Kernel environment for papermill and nbval alike (debugpy's frozen-modules notice is noise).
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # No progress lines in the book's runs and nbval's re-runs: their outputs must be reproducible
 # (wafer_lib.progress writes them only to interactive kernels; `make run` turns them on).
 # Those runs also set WAFER_BOOK_RUN=1: the notebooks then assert every check, whatever their
-# parameters (wafer_lib.expectations); `make run` sets 0 (checks that fail are findings).
+# parameters (wafer_lib.notebook.expectations); `make run` sets 0 (checks that fail are findings).
 export WAFER_PROGRESS := 0
 # Per-notebook papermill arguments for the book run (default: the notebook's own defaults), e.g.
 #   stage_a_PARAMS := -p scan_velocity 0.25
@@ -140,7 +140,7 @@ $(BOOK_STAMP): $(EXECUTED) $(BOOK_SRC) $(MATHJAX_STAMP) scripts/status_page.py \
 
 # Re-run one notebook with new parameters into its own folder (default build/runs/<NB>/; OUT=
 # chooses another), never touching the book's runs. ARGS (or PARAMS) takes papermill-style
-# `-p NAME VALUE` / `-r NAME VALUE` pairs; they are checked (wafer_lib.parameters) before a kernel
+# `-p NAME VALUE` / `-r NAME VALUE` pairs; they are checked (wafer_lib.notebook.parameters) before a kernel
 # starts. Progress lines stream to the terminal (WAFER_PROGRESS=1).
 run: $(ENV_STAMP) ## Re-run one notebook: make run NB=ilc ARGS="-p iterations 20" [OUT=dir]
 	@test -n "$(NB)" || { echo 'usage: make run NB=<name> ARGS="-p <param> <value> ..." [OUT=<dir>]' >&2; \

@@ -1,6 +1,7 @@
 """Re-run one notebook with new parameters into its own folder (what ``make run`` calls).
 
-The parameters are checked against ``wafer_lib.parameters`` before a kernel starts: a misspelt
+The parameters are checked against ``wafer_lib.notebook.parameters`` before a kernel starts: a
+misspelt
 name or a value out of range fails at once, naming the parameter and what it accepts. The run
 goes to ``build/runs/<name>/`` (or ``--out``), never to the book's ``build/executed/`` or
 ``build/results/``; an existing folder is replaced only if an earlier run made it (it holds
@@ -31,7 +32,12 @@ from pathlib import Path
 import papermill
 from papermill.cli import _resolve_type
 
-from wafer_lib.parameters import NOTEBOOK_PARAMETERS, ParameterError, check_values, describe
+from wafer_lib.notebook.parameters import (
+    NOTEBOOK_PARAMETERS,
+    ParameterError,
+    check_values,
+    describe,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Folders that belong to the book's own runs (``make book``): a re-run never writes there.

@@ -1,31 +1,25 @@
-"""Tests of wafer_lib.adaptive (paper A Eqs 22-26) and of the loop's online-law hook."""
+"""Tests of wafer_lib.methods.adaptive (paper A Eqs 22-26) and of the loop's online-law hook."""
 
 import numba
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib.adaptive import (
+from wafer_lib.experiments.adaptive import ideal_theta
+from wafer_lib.machines.stage_a import RippleParams, StageA, StageAParams, comparison_machine
+from wafer_lib.methods.adaptive import (
     AdaptiveParams,
     adaptive_feedforward,
     adaptive_law,
-    ideal_theta,
     operations,
     operations_per_sample,
     run_adaptive,
     run_adaptive_repeated,
     theta_labels,
 )
-from wafer_lib.loop import OnlineLaw
-from wafer_lib.stage_a import (
-    NominalModelA,
-    RippleParams,
-    StageA,
-    StageAParams,
-    comparison_machine,
-    nominal_feedforward,
-)
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.models.data import OnlineLaw
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 QUIET = dict(noise_std=0.0, disturbance_std=0.0)
 

@@ -1,11 +1,11 @@
-"""Tests of wafer_lib.analysis: loop properties against python-control and by hand."""
+"""Tests of wafer_lib.models.analysis: loop properties against python-control and by hand."""
 
 import control as ct
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.analysis import frequency_grid, frequency_response, loop_properties
+from wafer_lib.models.analysis import frequency_grid, frequency_response, loop_properties
 
 
 def test_integrator_loop_by_hand():

@@ -5,7 +5,7 @@ No timing is asserted here (timed tests fail on noisy machines); ``make bench`` 
 
 import json
 
-from wafer_lib import benchmarks as bench
+from wafer_lib.experiments import benchmarks as bench
 
 
 def test_quick_bench_runs_and_fast_paths_agree(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.cift: the FRF penalty (paper B Eqs 21-30), step rule, safety invariant."""
+"""Tests of methods.cift: the FRF penalty (paper B Eqs 21-30), step rule, safety invariant."""
 
 import math
 
@@ -6,22 +6,17 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import cift, frf, ift
-from wafer_lib.notch_pid import (
+from wafer_lib.machines.stage_b import StageB, closed_loop_poles, loop_figures, plant_frf
+from wafer_lib.methods import cift, ift
+from wafer_lib.models import frf
+from wafer_lib.models.notch_pid import (
     NotchPIDParams,
     cascade_frf,
     controller_cascade,
     params_from_rho,
     rho_from_params,
 )
-from wafer_lib.stage_b import (
-    StageB,
-    closed_loop_poles,
-    design_grid,
-    loop_figures,
-    plant_frf,
-    sensitivity_bound_db,
-)
+from wafer_lib.models.spec_b import design_grid, sensitivity_bound_db
 
 RHO0 = rho_from_params()
 

@@ -1,21 +1,16 @@
-"""Tests of wafer_lib.comparison: Table 1 layout, the claims check, learning and applying."""
+"""Tests of experiments.comparison: Table 1 layout, the claims check, learning and applying."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import comparison as cmp
-from wafer_lib.metrics import METRIC_KEYS
-from wafer_lib.paper_values import CLAIMS, TABLE_1, table_1_values
-from wafer_lib.results import write_metrics, write_signals
-from wafer_lib.stage_a import (
-    NominalModelA,
-    StageA,
-    StageAParams,
-    comparison_machine,
-    nominal_feedforward,
-)
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.evaluation.metrics import METRIC_KEYS
+from wafer_lib.evaluation.paper_a import CLAIMS, TABLE_1, table_1_values
+from wafer_lib.experiments import comparison as cmp
+from wafer_lib.machines.stage_a import StageA, StageAParams, comparison_machine
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.notebook.results import write_metrics, write_signals
 
 
 def _fake_run(scale, ops):

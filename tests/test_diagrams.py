@@ -1,4 +1,4 @@
-"""Tests for wafer_lib.diagrams: figures, key labels, clean rendering and no overlaps."""
+"""Tests for wafer_lib.figures.diagrams: figures, key labels, clean rendering and no overlaps."""
 
 import io
 import warnings
@@ -9,7 +9,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
-from wafer_lib import diagrams
+from wafer_lib.figures import diagrams
 
 # Key labels each diagram must carry, transcribed from the papers' symbols:
 # paper A (Stearns et al.) Eqs 1-3 and Fig. 1; Eqs 8-17 (ILC); Eqs 18-21 (IFT feedforward);

@@ -1,13 +1,19 @@
-"""Tests of wafer_lib.evaluation: the common evaluation protocol of paper A's comparison."""
+"""Tests of experiments.protocol: the common evaluation protocol of paper A's comparison."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.evaluation import evaluation_seeds, mean_metrics, nominal_bandwidth, trial_metrics
-from wafer_lib.metrics import METRIC_KEYS
-from wafer_lib.stage_a import NominalModelA, StageA, nominal_feedforward
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.evaluation.metrics import METRIC_KEYS
+from wafer_lib.experiments.protocol import (
+    evaluation_seeds,
+    mean_metrics,
+    nominal_bandwidth,
+    trial_metrics,
+)
+from wafer_lib.machines.stage_a import StageA
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 
 def test_seeds_are_disjoint_from_learning_seeds_and_shared():

@@ -2,7 +2,7 @@
 
 import pytest
 
-from wafer_lib.expectations import Expectations
+from wafer_lib.notebook.expectations import Expectations
 
 
 def test_strict_raises_with_the_message():

@@ -1,10 +1,10 @@
-"""Tests of wafer_lib.exposure: paper B Eq (4) filters and the cumulative PSD."""
+"""Tests of wafer_lib.evaluation.exposure: paper B Eq (4) filters and the cumulative PSD."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import exposure
+from wafer_lib.evaluation import exposure
 
 
 def test_constant_error_gives_constant_average_and_zero_std():

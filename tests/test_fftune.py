@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.fftune: basis of Eqs 18-19, data-driven gradient, update (21), ridge."""
+"""Tests of methods.fftune: basis of Eqs 18-19, data-driven gradient, update (21), ridge."""
 
 import dataclasses
 
@@ -7,17 +7,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import fftune
-from wafer_lib.lifted import apply_toeplitz
-from wafer_lib.stage_a import (
-    NominalModelA,
-    RippleParams,
-    StageA,
-    StageAParams,
-    comparison_machine,
-    nominal_feedforward,
-)
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.machines.stage_a import RippleParams, StageA, StageAParams, comparison_machine
+from wafer_lib.methods import fftune
+from wafer_lib.methods.lifted import apply_toeplitz
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 NO_RIPPLE = RippleParams(cos_amplitudes=(0.0, 0.0), sin_amplitudes=(0.0, 0.0))
 # A machine with model error but no unmodelled dynamics, no ripple, no noise: the minimiser of

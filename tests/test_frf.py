@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.frf import FRF, measure_frf, multisine, sensitivity_on_frf
-from wafer_lib.notch_pid import NotchPIDParams, cascade_frf, controller_cascade
-from wafer_lib.stage_b import StageB, StageBParams, design_grid, plant_frf, sensitivity
+from wafer_lib.machines.stage_b import StageB, StageBParams, plant_frf, sensitivity
+from wafer_lib.models.frf import FRF, measure_frf, multisine, sensitivity_on_frf
+from wafer_lib.models.notch_pid import NotchPIDParams, cascade_frf, controller_cascade
+from wafer_lib.models.spec_b import design_grid
 
 QUIET = StageBParams(pump_amplitudes=(0.0, 0.0), noise_std=0.0, drift_std=0.0)
 C0 = NotchPIDParams()

@@ -8,7 +8,8 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.signal import cont2discrete, lfilter
 
-from wafer_lib.ift import (
+from wafer_lib.machines.stage_b import StageB, StageBParams
+from wafer_lib.methods.ift import (
     ControllerParameterization,
     Experimenter,
     IFTEstimate,
@@ -18,8 +19,7 @@ from wafer_lib.ift import (
     ift_estimate,
     run_ift,
 )
-from wafer_lib.notch_pid import NotchPIDParams, log_gradient_signals
-from wafer_lib.stage_b import StageB, StageBParams
+from wafer_lib.models.notch_pid import NotchPIDParams, log_gradient_signals
 
 QUIET = StageBParams(pump_amplitudes=(0.0, 0.0), noise_std=0.0, drift_std=0.0)
 CTRL = NotchPIDParameterization()
@@ -275,7 +275,7 @@ def test_run_ift_counts_only_its_own_unstable_experiments():
 def test_constrained_ift_on_the_second_machine_with_its_own_bound():
     # General cift: mass-spring-damper + PI, FRF from the sampled model (a stand-in for a
     # measurement), a flat bound of 6 dB; every applied controller is predicted within eps.
-    from wafer_lib import cift
+    from wafer_lib.methods import cift
 
     machine, ctrl = _MassSpringDamper(noise_std=1e-6), _DiscretePI()
     f = np.linspace(1.0, 499.0, 499)

@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.ilc: learning laws, Q-filter, certificates against simulated iterations."""
+"""Tests of methods.ilc: learning laws, Q-filter, certificates against simulated iterations."""
 
 import control
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 import scipy.signal
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib import ilc, lifted
+from wafer_lib.methods import ilc, lifted
 
 TS = 4e-4  # paper A: sampling time 0.0004 s
 

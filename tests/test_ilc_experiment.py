@@ -1,14 +1,15 @@
-"""Tests of wafer_lib.ilc_experiment: learning on the machine, evaluation, transfer, counts."""
+"""Tests of wafer_lib.experiments.ilc: learning on the machine, evaluation, transfer, counts."""
 
 import numpy as np
 import pytest
 import scipy.signal
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib import ilc, lifted
-from wafer_lib import ilc_experiment as ie
-from wafer_lib.stage_a import NominalModelA, StageA, StageAParams, nominal_feedforward
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.experiments import ilc as ie
+from wafer_lib.machines.stage_a import StageA, StageAParams
+from wafer_lib.methods import ilc, lifted
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 TS = 4e-4  # paper A: sampling time 0.0004 s
 MODEL = NominalModelA()
@@ -128,7 +129,7 @@ def test_evaluate_feedforward_and_spread():
 def test_bad_parameters_raise_clear_errors():
     machine = _quiet_machine()
     law = ie.ilc_law("p_type", MODEL, TRAJ.n)
-    # iterations, unstable alpha and Q cutoff checks live in wafer_lib.ilc (tested there);
+    # iterations, unstable alpha and Q cutoff checks live in wafer_lib.methods.ilc (tested there);
     # here: that this module refuses before running any trial, and its own parameters.
     with pytest.raises(ValueError, match=r"iterations must be an integer >= 1, got 0"):
         ie.run_ilc_experiment(machine, TRAJ, law, 0)

@@ -1,11 +1,11 @@
-"""Tests of wafer_lib.lifted: Toeplitz operators, filtering, relative degree, certificates."""
+"""Tests of methods.lifted: Toeplitz operators, filtering, relative degree, certificates."""
 
 import control
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib import lifted
+from wafer_lib.methods import lifted
 
 TS = 4e-4  # paper A: sampling time 0.0004 s
 

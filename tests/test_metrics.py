@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.metrics: paper A's metrics 1-7 on signals whose answers are known."""
+"""Tests of evaluation.metrics: paper A's metrics 1-7 on signals whose answers are known."""
 
 import json
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib import metrics as M
+from wafer_lib.evaluation import metrics as M
 
 TS = 4e-4  # paper A sampling time, below Eq (3)
 V = 0.1875  # paper A scan velocity, Problem Formulation
@@ -455,7 +455,7 @@ def test_phase_list_and_array_agree():
 def test_band_floor_keeps_the_band_where_the_reference_has_content():
     # e = 0.5 r plus white noise: where r has content, |E/R|^2 = 0.25; far beyond, the noise
     # over a vanishing R dominates the literal integral (band_floor=0).
-    from wafer_lib.metrics import mean_squared_sensitivity
+    from wafer_lib.evaluation.metrics import mean_squared_sensitivity
 
     Ts = 1e-3
     t = np.arange(2000) * Ts

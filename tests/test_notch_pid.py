@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.notch_pid: paper B's C_fb (Eqs 1-3), its gradients (Eq 20), delta form."""
+"""Tests of models.notch_pid: paper B's C_fb (Eqs 1-3), its gradients (Eq 20), delta form."""
 
 import math
 from dataclasses import replace
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_less
 
-from wafer_lib.notch_pid import (
+from wafer_lib.models.notch_pid import (
     TABLE_I_NOTCHES,
     DeltaCascade,
     Notch,

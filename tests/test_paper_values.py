@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.paper_values: paper A's numbers and claims, transcribed."""
+"""Tests of wafer_lib.evaluation.paper_a: paper A's numbers and claims, transcribed."""
 
 import dataclasses
 import math
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import metrics as M
-from wafer_lib import paper_values as P
+from wafer_lib.evaluation import metrics as M
+from wafer_lib.evaluation import paper_a as P
 
 
 def _formula_value(formula: str, n: int, n_iter: int) -> int:

@@ -11,8 +11,8 @@ from pathlib import Path
 import papermill
 import pytest
 
-from wafer_lib import parameters as P
-from wafer_lib.stage_a import NominalModelA
+from wafer_lib.models.nominal_a import NominalModelA
+from wafer_lib.notebook import parameters as P
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
@@ -41,13 +41,13 @@ def test_spec_matches_the_parameters_cell(path):
 def test_check_cell_follows_the_parameters_cell(path):
     cells = json.loads(path.read_text())["cells"]
     i = next(i for i, c in enumerate(cells) if "parameters" in c["metadata"].get("tags", []))
-    assert f'check_namespace("{path.stem}", globals())' in "".join(cells[i + 1]["source"])
+    assert f'expect = start("{path.stem}", globals())' in "".join(cells[i + 1]["source"])
 
 
 def test_check_cell_makes_the_expectations_strict_only_for_the_books_runs():
     for path in NOTEBOOKS:
         source = path.read_text()
-        assert f'expect = Expectations.for_run(\\"{path.stem}\\", globals())' in source
+        assert f'expect = start(\\"{path.stem}\\", globals())' in source
         assert "assert all(" not in source, "claims go through expect(), not a bare assert"
 
 

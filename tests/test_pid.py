@@ -1,11 +1,11 @@
-"""Tests of wafer_lib.pid: the filtered PID of paper A's Eq (3)."""
+"""Tests of wafer_lib.models.pid: the filtered PID of paper A's Eq (3)."""
 
 import control as ct
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.pid import PIDParams, pid_continuous, pid_discrete
+from wafer_lib.models.pid import PIDParams, pid_continuous, pid_discrete
 
 
 def _eq3(s):

@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.plots: every book figure draws, with the signals it claims to show."""
+"""Tests of figures.stage_a: every book figure draws, with the signals it claims to show."""
 
 import io
 
@@ -7,9 +7,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from wafer_lib import plots
-from wafer_lib.stage_a import NominalModelA, StageA, nominal_feedforward
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.figures import stage_a as plots
+from wafer_lib.machines.stage_a import StageA
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 matplotlib.use("Agg")
 

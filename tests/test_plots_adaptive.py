@@ -1,11 +1,11 @@
-"""Tests of wafer_lib.plots_adaptive: each figure draws its data (checked on the Axes)."""
+"""Tests of wafer_lib.figures.adaptive: each figure draws its data (checked on the Axes)."""
 
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.testing import assert_allclose
 
-from wafer_lib import plots_adaptive
-from wafer_lib.loop import Trial
+from wafer_lib.figures import adaptive as plots_adaptive
+from wafer_lib.models.data import Trial
 
 
 def _trial(scale=1.0):

@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.plots_b: each figure draws the data it claims to show."""
+"""Tests of wafer_lib.figures.stage_b: each figure draws the data it claims to show."""
 
 import io
 
@@ -6,9 +6,11 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.testing import assert_allclose
 
-from wafer_lib import exposure, plots_b
-from wafer_lib.notch_pid import cascade_frf, controller_cascade, rho_from_params, rho_names
-from wafer_lib.stage_b import plant_frf, sensitivity_bound_db
+from wafer_lib.evaluation import exposure
+from wafer_lib.figures import stage_b as plots_b
+from wafer_lib.machines.stage_b import plant_frf
+from wafer_lib.models.notch_pid import cascade_frf, controller_cascade, rho_from_params, rho_names
+from wafer_lib.models.spec_b import sensitivity_bound_db
 
 F = np.linspace(1.0, 4999.0, 400)
 P = plant_frf(None, F)

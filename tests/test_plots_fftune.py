@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.plots_fftune: every figure draws the data it claims to show."""
+"""Tests of wafer_lib.figures.fftune: every figure draws the data it claims to show."""
 
 import io
 
@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib import fftune, plots_fftune
-from wafer_lib.stage_a import StageA, StageAParams
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.figures import fftune as plots_fftune
+from wafer_lib.machines.stage_a import StageA, StageAParams
+from wafer_lib.methods import fftune
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 matplotlib.use("Agg")
 

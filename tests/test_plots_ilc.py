@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.plots_ilc: each figure draws the data it claims, and refuses NaN."""
+"""Tests of wafer_lib.figures.ilc: each figure draws the data it claims, and refuses NaN."""
 
 import matplotlib
 
@@ -10,7 +10,7 @@ import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from numpy.testing import assert_allclose  # noqa: E402
 
-from wafer_lib import plots_ilc  # noqa: E402
+from wafer_lib.figures import ilc as plots_ilc  # noqa: E402
 
 
 def _lines(fig):

@@ -76,9 +76,10 @@ def test_a_bad_setting_fails(monkeypatch):
 
 
 def test_the_learning_loops_report_progress(monkeypatch, capsys, no_delay):
-    from wafer_lib.ilc_experiment import ilc_law, run_ilc_experiment
-    from wafer_lib.stage_a import NominalModelA, StageA
-    from wafer_lib.trajectory import scan_trajectory
+    from wafer_lib.experiments.ilc import ilc_law, run_ilc_experiment
+    from wafer_lib.machines.stage_a import StageA
+    from wafer_lib.models.nominal_a import NominalModelA
+    from wafer_lib.models.trajectory import scan_trajectory
 
     monkeypatch.setenv("WAFER_PROGRESS", "1")
     traj = scan_trajectory()

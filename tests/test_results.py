@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.results: metrics.json and signals .npz."""
+"""Tests of wafer_lib.notebook.results: metrics.json and signals .npz."""
 
 import json
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from wafer_lib.results import read_metrics, read_signals, write_metrics, write_signals
+from wafer_lib.notebook.results import read_metrics, read_signals, write_metrics, write_signals
 
 
 def test_metrics_round_trip_and_numpy_conversion(tmp_path):

@@ -1,20 +1,14 @@
-"""Tests of wafer_lib.stage_a and wafer_lib.loop: paper A's machine and its sampled loop."""
+"""Tests of machines.stage_a and machines.loop: paper A's machine and its sampled loop."""
 
 import control as ct
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.analysis import loop_properties
-from wafer_lib.stage_a import (
-    NominalModelA,
-    RippleParams,
-    StageA,
-    StageAParams,
-    nominal_feedforward,
-    ripple_force,
-)
-from wafer_lib.trajectory import ScanProfile, scan_trajectory
+from wafer_lib.machines.stage_a import RippleParams, StageA, StageAParams, ripple_force
+from wafer_lib.models.analysis import loop_properties
+from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
 NO_RIPPLE = RippleParams(cos_amplitudes=(0.0,), sin_amplitudes=(0.0,))
 QUIET = dict(noise_std=0.0, disturbance_std=0.0)
@@ -169,7 +163,7 @@ def test_noise_is_seeded_and_independent(traj):
 
 
 def test_nominal_model_loop_properties():
-    # Documented in wafer_lib.pid: 126.9 Hz crossover, 60.8 deg PM, 15.5 dB GM, 2.89 dB |S|.
+    # Documented in wafer_lib.models.pid: 126.9 Hz crossover, 60.8 deg PM, 15.5 dB GM, 2.89 dB |S|.
     m = NominalModelA()
     p = loop_properties(m.plant_discrete(), m.controller_discrete())
     ref = ct.stability_margins(m.plant_discrete() * m.controller_discrete())
@@ -187,7 +181,7 @@ def test_nominal_model_loop_properties():
 def test_comparison_machine_loop_figures():
     # The figures quoted in comparison_machine's docstring, from an independent python-control
     # construction of the same plant: rigid body, 900 Hz output mode, one-sample delay.
-    from wafer_lib.stage_a import comparison_machine
+    from wafer_lib.machines.stage_a import comparison_machine
 
     p = comparison_machine()
     w = 2 * np.pi * p.resonance_hz
@@ -226,7 +220,7 @@ def test_nominal_closed_loops_are_not_simplified():
 
 
 def test_divergent_loop_raises():
-    from wafer_lib.pid import PIDParams
+    from wafer_lib.models.pid import PIDParams
 
     traj = scan_trajectory(ScanProfile(scan_duration=0.1))
     machine = StageA(StageAParams(**QUIET), controller=PIDParams(kp=3e7))

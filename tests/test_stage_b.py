@@ -1,4 +1,4 @@
-"""Tests of wafer_lib.stage_b: paper B's simulated stage, its loop with Table I, disturbances."""
+"""Tests of machines.stage_b: paper B's simulated stage, its loop with Table I, disturbances."""
 
 import math
 from dataclasses import replace
@@ -8,25 +8,32 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_less
 
-from wafer_lib.notch_pid import Notch, NotchPIDParams, cascade_statespace, controller_cascade
-from wafer_lib.stage_b import (
-    EPSILON_DB,
-    S_B_HIGH_DB,
-    S_B_LOW_DB,
+from wafer_lib.machines.stage_b import (
     Mode,
     StageBParams,
     closed_loop_poles,
-    design_grid,
-    error_window,
     loop_figures,
-    mass_feedforward,
     output_disturbance,
     plant_continuous,
     plant_discrete,
     plant_frf,
+    sensitivity,
+)
+from wafer_lib.models.notch_pid import (
+    Notch,
+    NotchPIDParams,
+    cascade_statespace,
+    controller_cascade,
+)
+from wafer_lib.models.spec_b import (
+    EPSILON_DB,
+    S_B_HIGH_DB,
+    S_B_LOW_DB,
+    design_grid,
+    error_window,
+    mass_feedforward,
     reference_profile,
     scan_reference,
-    sensitivity,
     sensitivity_bound_db,
 )
 

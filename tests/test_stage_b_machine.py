@@ -4,21 +4,21 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from wafer_lib.notch_pid import (
-    NotchPIDParams,
-    cascade_filter,
-    cascade_statespace,
-    controller_cascade,
-)
-from wafer_lib.stage_b import (
+from wafer_lib.machines.stage_b import (
     StageB,
     StageBParams,
     StageBRecord,
     closed_loop_poles,
     output_disturbance,
     plant_discrete,
-    scan_reference,
 )
+from wafer_lib.models.notch_pid import (
+    NotchPIDParams,
+    cascade_filter,
+    cascade_statespace,
+    controller_cascade,
+)
+from wafer_lib.models.spec_b import scan_reference
 
 QUIET = StageBParams(pump_amplitudes=(0.0, 0.0), noise_std=0.0, drift_std=0.0)
 

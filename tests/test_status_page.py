@@ -6,7 +6,7 @@ from pathlib import Path
 
 import nbformat
 
-from wafer_lib import results
+from wafer_lib.notebook import results
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("status_page", ROOT / "scripts/status_page.py")

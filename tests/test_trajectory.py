@@ -1,10 +1,10 @@
-"""Tests of wafer_lib.trajectory: the scan reference of paper A's Fig 2."""
+"""Tests of wafer_lib.models.trajectory: the scan reference of paper A's Fig 2."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.trajectory import PHASES, ScanProfile, profile_at, scan_trajectory
+from wafer_lib.models.trajectory import PHASES, ScanProfile, profile_at, scan_trajectory
 
 
 def test_derivatives_are_consistent():

@@ -8,9 +8,38 @@ Paper B: M. F. Heertjes, B. Van der Velden, T. Oomen, "Constrained iterative fee
 for robust control of a wafer stage system" (IFT of a PID + low-pass + five-notch controller
 under a sensitivity bound judged on a measured FRF).
 
-One concept per module; plotting (``plots``, ``diagrams``) is kept apart from computation.
-The simulated machines live in ``stage_a`` / ``stage_b``; tuning methods see only experiment
-data, measured FRFs and nominal models, never the machines' insides.
+The subpackages follow the line between the simulated truth and what an engineer can see:
+
+=====================  ===========================================================  ==========
+subpackage             holds                                                        may import
+=====================  ===========================================================  ==========
+``machines``           the simulated truth: stage A, stage B, the sampled loop      models
+``models``             what an engineer knows: nominal models, controllers,         (none)
+                       references, FRF estimation, loop analysis
+``methods``            ILC (lifted), feedforward tuning, adaptive, IFT, cIFT         models
+``evaluation``         metrics, the papers' transcribed values, exposure filters    models
+``experiments``        methods run on machines: protocols, chapter runs, claims     all but figures
+``figures``            every figure of the book; draws results, runs nothing        models, methods,
+                                                                                    evaluation
+``notebook``           the book's plumbing: parameters, checks, results on disk     all
+=====================  ===========================================================  ==========
+
+``tests/test_architecture.py`` enforces the table (and that only ``figures`` imports
+matplotlib). Submodules load on first use: ``import wafer_lib`` is cheap.
 """
 
 __version__ = "0.1.0"
+
+__all__ = ["machines", "models", "methods", "evaluation", "experiments", "figures", "notebook"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        import importlib
+
+        return importlib.import_module(f"wafer_lib.{name}")
+    raise AttributeError(f"module 'wafer_lib' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,147 @@
+"""Tests of experiments.records: typed run results saved and loaded with one schema."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from wafer_lib.experiments.records import INLINE_LIMIT, Record, RecordError
+
+
+@dataclass(frozen=True)
+class Inner(Record):
+    label: str
+    values: np.ndarray
+
+
+@dataclass(frozen=True)
+class Outer(Record):
+    name: str
+    count: int
+    ratio: float
+    flag: bool
+    big: np.ndarray
+    small: np.ndarray
+    phases: np.ndarray
+    pair: tuple[float, float]
+    inner: Inner
+    maybe: Inner | None = None
+    by_name: dict[str, Inner] = field(default_factory=dict)
+    history: tuple[Inner, ...] = ()
+    notes: list[str] = field(default_factory=list)
+    worst: float = float("inf")
+
+
+def _outer() -> Outer:
+    rng = np.random.default_rng(0)
+    return Outer(
+        name="ilc",
+        count=3,
+        ratio=0.1 + 0.2,  # not exactly 0.3: the round trip must keep every bit
+        flag=True,
+        big=rng.standard_normal((4, INLINE_LIMIT)),
+        small=np.array([1, 2, 3], dtype=np.int64),
+        phases=np.array(["rest", "scan"]),
+        pair=(1.0, float("nan")),
+        inner=Inner("a", np.arange(5.0)),
+        maybe=Inner("b", np.zeros(INLINE_LIMIT + 1)),
+        by_name={"x": Inner("x", np.ones(2))},
+        history=(Inner("h0", np.ones(1)), Inner("h1", np.ones(200))),
+        notes=["one", "two"],
+        worst=-float("inf"),
+    )
+
+
+def _same(a: Outer, b: Outer) -> None:
+    assert (a.name, a.count, a.flag, a.notes) == (b.name, b.count, b.flag, b.notes)
+    assert a.ratio == b.ratio and a.worst == b.worst
+    assert_array_equal(a.big, b.big)
+    assert a.small.dtype == b.small.dtype and a.phases.dtype.kind == b.phases.dtype.kind == "U"
+    assert_array_equal(a.phases, b.phases)
+    assert a.pair[0] == b.pair[0] and np.isnan(b.pair[1])
+    assert isinstance(b.inner, Inner) and isinstance(b.maybe, Inner)
+    assert_array_equal(a.maybe.values, b.maybe.values)
+    assert isinstance(b.by_name["x"], Inner) and [h.label for h in b.history] == ["h0", "h1"]
+    assert_array_equal(a.history[1].values, b.history[1].values)
+
+
+def test_json_round_trip_keeps_every_value():
+    run = _outer()
+    _same(run, Outer.from_json(run.to_json()))
+
+
+def test_folder_round_trip_puts_large_arrays_in_npz(tmp_path):
+    run = _outer()
+    path = run.save(tmp_path)
+    assert path.name == "outer.json" and (tmp_path / "outer.npz").exists()
+    data = json.loads(path.read_text())
+    assert data["big"] == {"__npz__": "big"}  # not inline
+    assert "__array__" in data["small"]
+    _same(run, Outer.load(tmp_path))
+
+
+def test_file_name_is_snake_case():
+    assert Outer.file_name() == "outer"
+
+    @dataclass(frozen=True)
+    class IlcRun(Record):
+        x: int = 0
+
+    assert IlcRun.file_name() == "ilc_run"
+
+
+def test_missing_corrupt_and_foreign_files_are_named(tmp_path):
+    with pytest.raises(RecordError, match=r"outer\.json: no such file"):
+        Outer.load(tmp_path)
+    path = _outer().save(tmp_path)
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2])  # truncated by a killed writer
+    with pytest.raises(RecordError, match=r"outer\.json: corrupt or truncated JSON"):
+        Outer.load(tmp_path)
+    Inner("i", np.ones(2)).save(tmp_path, "outer")
+    with pytest.raises(RecordError, match="holds a Inner, not a Outer"):
+        Outer.load(tmp_path)
+    data = json.loads(_outer().to_json())
+    del data["count"]
+    with pytest.raises(RecordError, match="field 'count' of Outer is missing"):
+        Outer.from_json(json.dumps(data))
+    data = json.loads(_outer().to_json())
+    data["__schema__"] = 99
+    with pytest.raises(RecordError, match="schema 99"):
+        Outer.from_json(json.dumps(data))
+
+
+def test_corrupt_npz_is_named(tmp_path):
+    _outer().save(tmp_path)
+    (tmp_path / "outer.npz").write_bytes(b"not a zip")
+    with pytest.raises(RecordError, match=r"outer\.npz: corrupt array file"):
+        Outer.load(tmp_path)
+
+
+def test_a_failed_save_keeps_the_previous_record(tmp_path):
+    good = _outer()
+    good.save(tmp_path)
+
+    @dataclass(frozen=True)
+    class Bad(Record):
+        thing: object
+
+    with pytest.raises(RecordError, match="cannot store a set"):
+        Bad({1}).save(tmp_path, "outer")
+    _same(good, Outer.load(tmp_path))
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_refuses_what_it_cannot_store():
+    @dataclass(frozen=True)
+    class Bad(Record):
+        thing: object
+
+    with pytest.raises(RecordError, match="object arrays"):
+        Bad(np.array([None, 1], dtype=object)).to_json()
+    with pytest.raises(RecordError, match="dict keys must be strings"):
+        Bad({1: 2}).to_json()

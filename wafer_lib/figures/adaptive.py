@@ -1,0 +1,155 @@
+"""Figures of the adaptive feedforward chapter (paper A, Eqs 22-26), one function per figure.
+
+Computation lives in :mod:`wafer_lib.methods.adaptive`; these functions take its results and draw
+them, without pyplot (``matplotlib.figure.Figure``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+from wafer_lib.models.data import Trial
+
+__all__ = ["estimates_figure", "error_figure", "sign_figure", "rho_sweep_figure"]
+
+
+def estimates_figure(
+    t: ArrayLike, theta: ArrayLike, ideal: ArrayLike, labels: Sequence[str]
+) -> Figure:
+    """Estimates of Eq (25) against time, each against its ideal value (dashed).
+
+    Parameters
+    ----------
+    t : array_like, shape (M,)
+        Time of every sample (s), e.g. consecutive runs laid end to end.
+    theta : array_like, shape (M, 2N+1)
+        Estimates after every sample (N/V).
+    ideal : array_like, shape (2N+1,)
+        The compensating values (:func:`wafer_lib.experiments.adaptive.ideal_theta`).
+    labels : sequence of str
+        Names of the estimates.
+    """
+    t = np.asarray(t, float)
+    th = np.asarray(theta, float)
+    ideal = np.asarray(ideal, float)
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for i, name in enumerate(labels):
+        ax.plot(t, th[:, i], color=f"C{i}", lw=1.0, label=f"${_tex(name)}$ estimate")
+        ax.axhline(ideal[i], color=f"C{i}", lw=0.9, ls="--")
+    ax.set_xlabel("time over consecutive runs (s)")
+    ax.set_ylabel("estimate (N/V)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=len(labels), loc="upper center")
+    ax.set_title("dashed: ideal compensating values from the machine's ripple", fontsize=9)
+    return fig
+
+
+def error_figure(trials: Mapping[str, Trial], *, scale: float = 1e-6) -> Figure:
+    """Tracking error of several trials (whole trial and the scan), e.g. with/without adaptation.
+
+    Parameters
+    ----------
+    trials : mapping of str to Trial
+        Label -> trial, all on the same reference.
+    scale : float
+        Unit of the error axis (m); 1e-6 gives micrometres.
+    """
+    fig = Figure(figsize=(8, 5.4), layout="constrained")
+    a_all, a_scan = fig.subplots(2, 1)
+    unit = "um" if scale == 1e-6 else f"{scale:g} m"
+    for i, (name, tr) in enumerate(trials.items()):
+        a_all.plot(tr.t, tr.error / scale, color=f"C{i}", lw=0.9, label=name)
+        sc = tr.phase == "scan"
+        a_scan.plot(tr.t[sc], tr.error[sc] / scale, color=f"C{i}", lw=0.9)
+    a_all.set_ylabel(f"error e = r - y ({unit})")
+    a_all.set_title("whole trial", fontsize=9)
+    a_scan.set_title("constant-velocity scan", fontsize=9)
+    a_scan.set_ylabel(f"error ({unit})")
+    a_scan.set_xlabel("time (s)")
+    for ax in (a_all, a_scan):
+        ax.grid(alpha=0.3)
+    a_all.legend(fontsize=8)
+    return fig
+
+
+def sign_figure(
+    trials: Mapping[str, Trial], theta: Mapping[str, ArrayLike], *, scale: float = 1e-6
+) -> Figure:
+    """Both signs of Eq (25): tracking error (top) and the estimates (bottom) of each sign.
+
+    Parameters
+    ----------
+    trials : mapping of str to Trial
+        Label -> trial (e.g. "+1", "-1" and the no-adaptation baseline).
+    theta : mapping of str to array_like, shape (N, 2N+1)
+        Label -> estimates of that trial (labels absent from ``trials`` are ignored).
+    scale : float
+        Unit of the error axis (m).
+    """
+    fig = Figure(figsize=(8, 5.6), layout="constrained")
+    ae, at = fig.subplots(2, 1, sharex=True)
+    for i, (name, tr) in enumerate(trials.items()):
+        ae.plot(tr.t, tr.error / scale, color=f"C{i}", lw=0.9, label=name)
+        if name in theta:
+            th = np.asarray(theta[name], float)
+            at.plot(tr.t, th, color=f"C{i}", lw=0.8)
+    ae.set_ylabel("error (um)" if scale == 1e-6 else f"error ({scale:g} m)")
+    ae.legend(fontsize=8)
+    at.set_ylabel("estimates (N/V)")
+    at.set_xlabel("time (s)")
+    for ax in (ae, at):
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def rho_sweep_figure(
+    rho: ArrayLike,
+    rms_error: ArrayLike,
+    energy_ff: ArrayLike,
+    *,
+    chosen: float | None = None,
+    baseline_rms: float | None = None,
+    baseline_energy: float | None = None,
+) -> Figure:
+    """RMS scan error and feedforward energy beyond bandwidth against rho of Eq (25).
+
+    Parameters
+    ----------
+    rho : array_like, shape (K,)
+        Values of rho (V^2 m/N), ascending.
+    rms_error : array_like, shape (K,)
+        Metric 2 (m) of each rho.
+    energy_ff : array_like, shape (K,)
+        Metric 6b (V^2 s) of each rho.
+    chosen : float, optional
+        The default rho, marked by a vertical line.
+    baseline_rms, baseline_energy : float, optional
+        The nominal-feedforward values, drawn as horizontal lines.
+    """
+    rho = np.asarray(rho, float)
+    fig = Figure(figsize=(8, 5.2), layout="constrained")
+    a1, a2 = fig.subplots(2, 1, sharex=True)
+    a1.loglog(rho, np.asarray(rms_error, float), "o-", color="C0")
+    a2.loglog(rho, np.asarray(energy_ff, float), "o-", color="C1")
+    if baseline_rms is not None:
+        a1.axhline(baseline_rms, color="0.4", ls="--", lw=0.9, label="nominal feedforward")
+        a1.legend(fontsize=8)
+    if baseline_energy is not None:
+        a2.axhline(baseline_energy, color="0.4", ls="--", lw=0.9)
+    for ax in (a1, a2):
+        if chosen is not None:
+            ax.axvline(chosen, color="C3", ls=":", lw=1.0)
+        ax.grid(alpha=0.3, which="both")
+    a1.set_ylabel("RMS scan error (m)")
+    a2.set_ylabel("ff energy beyond\nbandwidth (V$^2$ s)")
+    a2.set_xlabel(r"$\rho$ of Eq (25) (V$^2$ m/N); small $\rho$ = fast adaptation")
+    return fig
+
+
+def _tex(name: str) -> str:
+    return r"\xi" if name == "xi" else name

@@ -1,0 +1,280 @@
+"""Plotting for the ILC chapter: one function per figure, each returning a matplotlib Figure.
+
+The figures of paper A's ILC section as reproduced here (Eqs 12-17): the frequency-domain
+reason why P-type ILC cannot converge monotonically on this stage, the error norm per learning
+trial with the convergence certificates, the iteration's frequency response per law, and the
+spectrum of the learned feedforward near Nyquist. Computation lives in :mod:`wafer_lib.methods.ilc`
+and :mod:`wafer_lib.experiments.ilc`; these functions only draw, and refuse non-finite data
+(a diverged run is plotted up to its last finite trial, never as NaN).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+from wafer_lib import _checks
+from wafer_lib.evaluation.metrics import one_sided_spectrum
+
+__all__ = [
+    "p_type_frequency_figure",
+    "error_norm_figure",
+    "iteration_response_figure",
+    "feedforward_spectrum_figure",
+    "certificate_envelope_figure",
+]
+
+
+def p_type_frequency_figure(
+    f_hz: ArrayLike, zh: ArrayLike, alphas: Sequence[float], *, n_d: int = 1
+) -> Figure:
+    """Re(z^{n_d} H_uf) and |1 - alpha z^{n_d} H_uf| against frequency (P-type, Eq 12).
+
+    Parameters
+    ----------
+    f_hz : array_like, shape (F,)
+        Frequencies (Hz).
+    zh : array_like of complex, shape (F,)
+        :math:`z^{n_d} H_{u_f}(e^{j 2\\pi f T_s})`, the learning filter times the plant.
+    alphas : sequence of float
+        P-type gains whose :math:`|1 - \\alpha z^{n_d} H_{u_f}|` is drawn.
+    n_d : int
+        Relative degree (for the labels).
+
+    Returns
+    -------
+    Figure
+        Two axes: the real part with the band where it is negative shaded (there no gain
+        gives :math:`|1 - \\alpha z H| < 1`), and the moduli with the line 1.
+    """
+    f = _checks.finite_array("f_hz", f_hz)
+    z = np.asarray(zh, dtype=complex)
+    if z.shape != f.shape or not np.all(np.isfinite(z)):
+        raise ValueError(f"zh must be finite with the shape of f_hz {f.shape}, got {z.shape}")
+    if len(alphas) == 0:
+        raise ValueError("alphas must hold at least one gain, got an empty sequence")
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    ar, am = fig.subplots(2, 1, sharex=True)
+    re = z.real
+    zlabel = "z" if n_d == 1 else f"z^{{{n_d}}}"
+    ar.semilogx(f, re, color="C0", label=rf"Re$({zlabel} H_{{u_f}})$")
+    am.axhline(1.0, color="0.3", lw=0.8, ls="--")
+    ar.axhline(0.0, color="0.3", lw=0.8)
+    for ax in (ar, am):
+        _shade_negative(ax, f, re)
+        ax.grid(alpha=0.3, which="both")
+    for i, a in enumerate(alphas):
+        a = _checks.finite("alphas", a)
+        am.loglog(f, np.abs(1.0 - a * z), color=f"C{i + 1}",
+                  label=rf"$|1 - \alpha {zlabel} H_{{u_f}}|$, $\alpha$ = {a:.3g}")  # fmt: skip
+    ar.set_ylabel(r"Re (m/V)")
+    am.set_ylabel("modulus")
+    am.set_xlabel("frequency (Hz)")
+    ar.legend(fontsize=8, loc="lower left")
+    am.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def error_norm_figure(
+    norms: Mapping[str, ArrayLike],
+    *,
+    labels: Mapping[str, str] | None = None,
+    diverged_at: Mapping[str, int | None] | None = None,
+    noise_level: float | None = None,
+    mark_iteration: int | None = None,
+) -> Figure:
+    """Error 2-norm per learning trial, one curve per law, log scale.
+
+    Parameters
+    ----------
+    norms : mapping of name to array_like, shape (K,)
+        :math:`\\|e_k\\|_2` of trials k = 0..K-1 (finite; a diverged run stops at its last
+        finite trial).
+    labels : mapping of name to str, optional
+        Legend text per curve (e.g. with the certificate); default the name.
+    diverged_at : mapping of name to int or None, optional
+        Trial at which divergence was declared; marked with a cross.
+    noise_level : float, optional
+        Error norm no learning can remove (drawn as a dotted line).
+    mark_iteration : int, optional
+        Trial to mark with a vertical line (e.g. 9, the paper's count).
+
+    Returns
+    -------
+    Figure
+    """
+    if len(norms) == 0:
+        raise ValueError("norms must hold at least one curve, got an empty mapping")
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for i, (name, vals) in enumerate(norms.items()):
+        v = _checks.finite_array(f"norms[{name!r}]", vals)
+        label = name if labels is None else labels.get(name, name)
+        k = np.arange(v.size)
+        ax.semilogy(k, v, color=f"C{i}", lw=1.3, marker="." if v.size < 60 else None,
+                    label=label)  # fmt: skip
+        at = None if diverged_at is None else diverged_at.get(name)
+        if at is not None and at < v.size:
+            ax.semilogy([at], [v[at]], "x", color=f"C{i}", ms=9, mew=2)
+            right = at < 0.5 * max(len(np.asarray(x)) for x in norms.values())
+            ax.annotate(f"divergence declared (trial {at})", (at, v[at]),
+                        xytext=(10, -5) if right else (-150, -5), textcoords="offset points",
+                        fontsize=8, color=f"C{i}")  # fmt: skip
+    if noise_level is not None:
+        ax.axhline(_checks.positive("noise_level", noise_level), color="0.4", ls=":", lw=1,
+                   label="trial-to-trial noise of $\\|e\\|_2$")  # fmt: skip
+    if mark_iteration is not None:
+        ax.axvline(mark_iteration, color="0.5", lw=0.8, ls="--")
+    ax.set_xlabel("trial k")
+    ax.set_ylabel(r"$\|e_k\|_2$ (m)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def iteration_response_figure(
+    f_hz: ArrayLike, responses: Mapping[str, ArrayLike], *, q_cutoff_hz: float | None = None
+) -> Figure:
+    """|Q_eff (1 - H L_eff)| against frequency per law: the stationary contraction per trial.
+
+    Parameters
+    ----------
+    f_hz : array_like, shape (F,)
+        Frequencies (Hz).
+    responses : mapping of name to array_like of complex, shape (F,)
+        :func:`wafer_lib.experiments.ilc.iteration_frequency_response` per law.
+    q_cutoff_hz : float, optional
+        Q-filter cutoff, marked by a vertical line.
+
+    Returns
+    -------
+    Figure
+    """
+    f = _checks.finite_array("f_hz", f_hz)
+    if len(responses) == 0:
+        raise ValueError("responses must hold at least one curve, got an empty mapping")
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
+    for i, (name, r) in enumerate(responses.items()):
+        mag = np.abs(np.asarray(r, dtype=complex))
+        if mag.shape != f.shape or not np.all(np.isfinite(mag)):
+            raise ValueError(f"responses[{name!r}] must be finite with shape {f.shape}")
+        ax.semilogx(f, mag, color=f"C{i}", label=name)
+    ax.axhline(1.0, color="0.3", lw=0.8, ls="--")
+    if q_cutoff_hz is not None:
+        ax.axvline(q_cutoff_hz, color="0.5", lw=0.8, ls=":")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(r"$|Q_{eff}(1 - H_{u_f} L_{eff})|$")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def feedforward_spectrum_figure(
+    signals: Mapping[str, ArrayLike], Ts: float, *, band_low_hz: float | None = None
+) -> Figure:
+    """Amplitude spectrum of learned feedforward signals, linear frequency up to Nyquist.
+
+    Parameters
+    ----------
+    signals : mapping of name to array_like, shape (N,)
+        Feedforward signals (V).
+    Ts : float
+        Sampling time (s).
+    band_low_hz : float, optional
+        Lower edge of the near-Nyquist band to shade.
+
+    Returns
+    -------
+    Figure
+        :math:`T_s |\\mathrm{DFT}(u)|` in V s, log scale, of the endpoint-detrended signal
+        (:func:`wafer_lib.evaluation.metrics.one_sided_spectrum`, the transform of metric 6), so
+        that
+        the step between the trial's ends does not leak over the whole band.
+    """
+    ts = _checks.positive("Ts", Ts)
+    if len(signals) == 0:
+        raise ValueError("signals must hold at least one signal, got an empty mapping")
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
+    for i, (name, u) in enumerate(signals.items()):
+        x = _checks.finite_array(f"signals[{name!r}]", u)
+        omega, spec = one_sided_spectrum(x, ts)  # endpoint-detrended, as metric 6
+        ax.semilogy(omega[1:] / (2 * np.pi), np.maximum(np.abs(spec[1:]), 1e-300),
+                    color=f"C{i}", lw=0.9, label=name)  # fmt: skip
+    if band_low_hz is not None:
+        ax.axvspan(band_low_hz, 0.5 / ts, color="0.9", lw=0, zorder=0,
+                   label="near-Nyquist band")  # fmt: skip
+    ax.set_xlim(0.0, 0.5 / ts)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(r"$T_s|U_f|$ (V s)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def certificate_envelope_figure(
+    panels: Sequence[Mapping[str, Mapping[str, ArrayLike]]], ylabels: Sequence[str]
+) -> Figure:
+    """Simulated norms per iteration against the envelopes a certificate predicts, log scale.
+
+    Parameters
+    ----------
+    panels : sequence of mappings law -> (curve label -> array_like, shape (K,))
+        One axes per panel. In each law's mapping the key ``"simulated"`` is the simulated
+        norm per iteration (solid, markers); every other key is an envelope, e.g.
+        :math:`\\bar\\sigma^k \\|e_0\\|` (dashed, then dotted, in the law's colour). Values
+        must be finite and positive (log scale).
+    ylabels : sequence of str
+        Y-axis label per panel.
+
+    Returns
+    -------
+    Figure
+        The certificates of :func:`wafer_lib.methods.ilc.convergence_certificate` (paper A, after
+        Eq 16: :math:`\\rho(M) < 1` stable, :math:`\\bar\\sigma(M) < 1` monotone) drawn as
+        :math:`c^k` times the initial norm over the simulated norms.
+    """
+    if len(panels) == 0 or len(panels) != len(ylabels):
+        raise ValueError(
+            f"panels and ylabels must be non-empty and of equal length, got {len(panels)} "
+            f"and {len(ylabels)}"
+        )
+    fig = Figure(figsize=(8, 3.6 * len(panels)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, panel, ylabel in zip(axes, panels, ylabels, strict=True):
+        for i, (law, curves) in enumerate(panel.items()):
+            if "simulated" not in curves:
+                raise ValueError(f"panel entry {law!r} must have a 'simulated' curve")
+            styles = iter(["--", ":", "-."])
+            for label, vals in curves.items():
+                v = _checks.finite_array(f"{law}[{label!r}]", vals)
+                if np.any(v <= 0):
+                    raise ValueError(f"{law}[{label!r}] must be positive (log scale), got {v!r}")
+                k = np.arange(v.size)
+                if label == "simulated":
+                    ax.semilogy(k, v, color=f"C{i}", lw=1.4, marker=".", label=f"{law}: simulated")
+                else:
+                    ax.semilogy(k, v, color=f"C{i}", lw=1.0, ls=next(styles),
+                                label=f"{law}: {label}")  # fmt: skip
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("iteration k")
+    return fig
+
+
+def _shade_negative(ax, f, re) -> None:
+    neg = re < 0
+    if not np.any(neg):
+        return
+    idx = np.flatnonzero(neg)
+    # contiguous runs of negative real part
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    for s, e in zip(starts, ends, strict=True):
+        ax.axvspan(f[s], f[e], color="#f6d5d5", lw=0, zorder=0)

@@ -1,0 +1,377 @@
+"""Figures of paper B's constrained-IFT chapter (Figs 3, 5-10), one function per figure.
+
+Computation lives in :mod:`wafer_lib.methods.cift`, :mod:`wafer_lib.models.frf` and
+:mod:`wafer_lib.evaluation.exposure`;
+these functions only draw. Each returns a :class:`matplotlib.figure.Figure` built without
+pyplot (no global figure state). Figs 2 and 4 (block diagram, flowchart) are in
+:mod:`wafer_lib.figures.diagrams`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "plant_frf_figure",
+    "anchored_phase_deg",
+    "parameter_convergence_figure",
+    "controller_bode_figure",
+    "sensitivity_figure",
+    "sensitivity_comparison_figure",
+    "nyquist_figure",
+    "time_domain_figure",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+def plant_frf_figure(
+    f: ArrayLike,
+    P_measured: ArrayLike,
+    P_reference: ArrayLike | None = None,
+    f_reference: ArrayLike | None = None,
+    anchor_hz: float = 100.0,
+) -> Figure:
+    """Fig 3: Bode diagram of the plant, measured FRF (dots) and an optional reference curve.
+
+    Axes: ``fig.axes[0]`` magnitude (dB), ``fig.axes[1]`` phase (deg); line 0 of each is the
+    measured FRF, line 1 the reference (e.g. the simulated machine's true plant).
+
+    The measured phase is unwrapped from the lowest line, where the SNR is poor, so a noisy
+    low-frequency line can put it on another 360 deg branch than the reference. With a
+    reference, the measured phase is shifted by the multiple of 360 deg that makes it agree
+    with the reference at the line nearest ``anchor_hz`` (a high-SNR line; 100 Hz by
+    default), see :func:`anchored_phase_deg`.
+    """
+    fr = np.asarray(f, dtype=float)
+    Pm = np.asarray(P_measured)
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    am, ap = fig.subplots(2, 1, sharex=True)
+    am.semilogx(fr, _db(Pm), ".", ms=1.5, color="C0", label="measured FRF (closed loop)")
+    ph_m = _phase_deg(Pm)
+    if P_reference is not None:
+        fref = fr if f_reference is None else np.asarray(f_reference, dtype=float)
+        Pr = np.asarray(P_reference)
+        ph_r = _phase_deg(Pr)
+        ph_m = anchored_phase_deg(fr, Pm, fref, ph_r, anchor_hz)
+    ap.semilogx(fr, ph_m, ".", ms=1.5, color="C0")
+    if P_reference is not None:
+        am.semilogx(fref, _db(Pr), "-", lw=1.0, color="C3", label="true plant (simulation)")
+        ap.semilogx(fref, ph_r, "-", lw=1.0, color="C3")
+    am.set_ylabel("|P| (dB re 1 m/N)")
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("frequency (Hz)")
+    am.legend(fontsize=8)
+    for ax in (am, ap):
+        ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def anchored_phase_deg(
+    f: ArrayLike,
+    P: ArrayLike,
+    f_reference: ArrayLike,
+    phase_reference_deg: ArrayLike,
+    anchor_hz: float = 100.0,
+) -> NDArray[np.float64]:
+    """Return the unwrapped phase of P (deg) on the 360 deg branch of a reference at anchor_hz.
+
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+        Increasing frequencies of P (Hz).
+    P : array_like of complex, shape (F,)
+    f_reference, phase_reference_deg : array_like, shape (G,)
+        Reference phase curve (deg, unwrapped) on increasing frequencies.
+    anchor_hz : float
+        Frequency at which the branches are matched (the line of ``f`` nearest to it).
+
+    Examples
+    --------
+    >>> f = np.array([1.0, 100.0, 200.0])
+    >>> P = np.exp(1j * np.radians([-170.0, -180.0, -190.0]))
+    >>> anchored_phase_deg(f, P, f, [-530.0, -540.0, -550.0]).round(1).tolist()
+    [-530.0, -540.0, -550.0]
+    """
+    fr = np.asarray(f, dtype=float)
+    ph = _phase_deg(np.asarray(P))
+    k = int(np.argmin(np.abs(fr - anchor_hz)))
+    ref = float(np.interp(fr[k], np.asarray(f_reference, dtype=float), phase_reference_deg))
+    return ph - 360.0 * np.round((ph[k] - ref) / 360.0)
+
+
+def parameter_convergence_figure(
+    rho: ArrayLike, names: Sequence[str], iterations_marked: int | None = 5
+) -> Figure:
+    """Fig 5: parameter convergence; notch zero (solid) and pole (dashed) frequencies in Hz.
+
+    Parameters
+    ----------
+    rho : array_like, shape (I + 1, m)
+        Applied parameters per iteration (Eq 31: kp, wd, wi, wz1, wp1, ...).
+    names : sequence of str
+        Names of the entries of rho.
+    iterations_marked : int, optional
+        Iteration marked with a vertical line (the paper's i = 5).
+
+    Axes 0: notch frequencies (Hz), lines ``fz1, fp1, fz2, ...``; axes 1: kp (N/m);
+    axes 2: f_d and f_i (Hz).
+    """
+    R = np.asarray(rho, dtype=float)
+    names = list(names)
+    i = np.arange(R.shape[0])
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    gs = fig.add_gridspec(2, 2, height_ratios=[1.6, 1])
+    an = fig.add_subplot(gs[0, :])
+    ak = fig.add_subplot(gs[1, 0])
+    af = fig.add_subplot(gs[1, 1])
+    n_notch = sum(1 for n in names if n.startswith("wz"))
+    for k in range(1, n_notch + 1):
+        c = f"C{k - 1}"
+        an.plot(
+            i, R[:, names.index(f"wz{k}")] / _TWO_PI, "-o", ms=3, color=c, label=f"$f_{{z,{k}}}$"
+        )
+        an.plot(
+            i, R[:, names.index(f"wp{k}")] / _TWO_PI, "--s", ms=3, color=c, label=f"$f_{{p,{k}}}$"
+        )
+    an.set_yscale("log")
+    an.set_ylabel("notch frequency (Hz)")
+    an.legend(ncol=5, fontsize=7)
+    ak.plot(i, R[:, names.index("kp")], "-o", ms=3, color="C0")
+    ak.set_ylabel("$k_p$ (N/m)")
+    af.plot(i, R[:, names.index("wd")] / _TWO_PI, "-o", ms=3, color="C1", label="$f_d$")
+    af.plot(i, R[:, names.index("wi")] / _TWO_PI, "-s", ms=3, color="C2", label="$f_i$")
+    af.set_ylabel("PID frequency (Hz)")
+    af.legend(fontsize=8)
+    for ax in (an, ak, af):
+        ax.grid(alpha=0.3, which="both")
+        if iterations_marked is not None and iterations_marked <= i[-1]:
+            ax.axvline(iterations_marked, color="0.5", ls=":", lw=0.8)
+    ak.set_xlabel("iteration i")
+    af.set_xlabel("iteration i")
+    return fig
+
+
+def controller_bode_figure(f: ArrayLike, controllers: Mapping[str, ArrayLike]) -> Figure:
+    """Fig 6: Bode diagram of the controllers, e.g. ``{"i = 0": C0, "i = 5": C5}``.
+
+    Axes 0 magnitude (dB re 1 N/m), axes 1 phase (deg); one line per entry, in order.
+    """
+    fr = np.asarray(f, dtype=float)
+    fig = Figure(figsize=(8, 5.5), layout="constrained")
+    am, ap = fig.subplots(2, 1, sharex=True)
+    for k, (label, C) in enumerate(controllers.items()):
+        Cv = np.asarray(C)
+        am.semilogx(fr, _db(Cv), color=f"C{k}", lw=1.1, label=label)
+        ap.semilogx(fr, _phase_deg(Cv), color=f"C{k}", lw=1.1)
+    am.set_ylabel("$|C_{fb}|$ (dB re 1 N/m)")
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("frequency (Hz)")
+    am.legend(fontsize=8)
+    for ax in (am, ap):
+        ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def sensitivity_figure(
+    f: ArrayLike,
+    sensitivities: Mapping[str, ArrayLike],
+    bound_db: ArrayLike,
+    epsilon_db: float = 0.5,
+    title: str = "",
+) -> Figure:
+    """Fig 7: |S| (dB) on the FRF grid per controller, with S_b (solid) and S_b + eps (dashed).
+
+    Lines of ``fig.axes[0]``: one per entry of ``sensitivities`` in order, then S_b, then
+    S_b + eps.
+    """
+    fr = np.asarray(f, dtype=float)
+    b = np.asarray(bound_db, dtype=float)
+    fig = Figure(figsize=(8, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for k, (label, S) in enumerate(sensitivities.items()):
+        ax.semilogx(fr, _db(np.asarray(S)), color=f"C{k}", lw=1.0, label=label)
+    ax.semilogx(fr, b, color="k", lw=1.2, label="$S_b$")
+    ax.semilogx(fr, b + epsilon_db, color="k", ls="--", lw=1.0, label=r"$S_b + \epsilon$")
+    ax.set_ylim(-60, 15)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("|S| (dB)")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3, which="both")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def sensitivity_comparison_figure(
+    f: ArrayLike,
+    S_unconstrained: ArrayLike | Mapping[str, ArrayLike],
+    S_constrained: ArrayLike,
+    bound_db: ArrayLike,
+    epsilon_db: float = 0.5,
+    g_history: Mapping[str, ArrayLike] | None = None,
+    psi_db: float = 1.0,
+) -> Figure:
+    """Fig 8: |S| after IFT without constraint and after constrained IFT, with S_b, S_b + eps.
+
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+    S_unconstrained : array_like (F,) or mapping of label to array (F,)
+        Sensitivity after plain IFT; a mapping draws several plain runs (e.g. the paper's full
+        steps and the trust-region steps). A bare array is labelled "IFT (no constraint)".
+    S_constrained : array_like, shape (F,)
+    bound_db : array_like, shape (F,)
+    epsilon_db : float
+    g_history : mapping of label to array (I + 1,), optional
+        Predicted g (dB) per applied iteration of each run; drawn in a second axes
+        (``fig.axes[1]``, one line per entry in order, then the eps and psi levels).
+    psi_db : float
+        Level drawn in the g panel.
+
+    Lines of ``fig.axes[0]``: the unconstrained run(s) in order, constrained, S_b, S_b + eps.
+    """
+    unc = (
+        dict(S_unconstrained)
+        if isinstance(S_unconstrained, Mapping)
+        else {"IFT (no constraint)": S_unconstrained}
+    )
+    curves = {**unc, "constrained IFT": S_constrained}
+    fig = sensitivity_figure(f, curves, bound_db, epsilon_db)
+    if g_history is None:
+        return fig
+    fig.set_size_inches(8, 7)
+    ax = fig.axes[0]
+    gs = ax.get_gridspec() if hasattr(ax, "get_gridspec") else None
+    if gs is not None:
+        new_gs = gs.figure.add_gridspec(2, 1, height_ratios=[3, 2])
+        ax.set_subplotspec(new_gs[0])
+        ag = fig.add_subplot(new_gs[1])
+    else:  # pragma: no cover - matplotlib always has a gridspec for subplots()
+        ag = fig.add_subplot(2, 1, 2)
+    for k, (label, g) in enumerate(g_history.items()):
+        gv = np.asarray(g, dtype=float)
+        ag.plot(np.arange(gv.size), gv, "o-", color=f"C{k}", ms=4, lw=1.0, label=label)
+    ag.axhline(epsilon_db, color="k", ls="--", lw=1.0, label=r"$\epsilon$")
+    ag.axhline(psi_db, color="k", ls=":", lw=1.0, label=r"$\psi$")
+    ag.set_xlabel("iteration i (applied controllers)")
+    ag.set_ylabel("predicted g (dB)")
+    ag.legend(fontsize=8)
+    ag.grid(alpha=0.3)
+    return fig
+
+
+def nyquist_figure(
+    loops: Mapping[str, ArrayLike], margin_db: float = 9.5, zoom: float = 3.0
+) -> Figure:
+    """Fig 9: Nyquist plots of L = P_hat C with the modulus-margin disk around -1.
+
+    Parameters
+    ----------
+    loops : mapping of label to complex array (F,)
+        Open-loop FRFs on the measured grid.
+    margin_db : float
+        max |S| allowed; the disk has radius ``10 ** (-margin_db / 20)`` (9.5 dB: 0.335;
+        paper's "10 dB ... radius 0.32").
+    zoom : float
+        Half-width of the view around the origin.
+
+    Lines of ``fig.axes[0]``: one per loop (positive frequencies); ``fig.axes[0].patches[0]``
+    is the disk.
+    """
+    fig = Figure(figsize=(6, 6), layout="constrained")
+    ax = fig.subplots()
+    radius = 10.0 ** (-margin_db / 20.0)
+    for k, (label, L) in enumerate(loops.items()):
+        Lv = np.asarray(L)
+        ax.plot(Lv.real, Lv.imag, color=f"C{k}", lw=1.0, label=label)
+    ax.add_patch(Circle((-1.0, 0.0), radius, color="C3", alpha=0.25, label=f"|S| = {margin_db} dB"))
+    ax.plot([-1.0], [0.0], "k+", ms=10)
+    ax.set_xlim(-zoom, zoom)
+    ax.set_ylim(-zoom, zoom)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re L")
+    ax.set_ylabel("Im L")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def time_domain_figure(
+    t: ArrayLike,
+    errors: Mapping[str, ArrayLike],
+    ma: Mapping[str, ArrayLike],
+    msd: Mapping[str, ArrayLike],
+    psd: Mapping[str, tuple[ArrayLike, ArrayLike]],
+    acceleration: ArrayLike | None = None,
+    scan_window: tuple[float, float] | None = None,
+) -> Figure:
+    """Fig 10: errors before/after, their M_A and M_SD (Eq 4), and the cumulative PSD.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time (s) of the error samples.
+    errors, ma, msd : mapping of label to array (N,)
+        Error e, M_A and M_SD (m), same labels in each; drawn in nm.
+    psd : mapping of label to (f, cumulative PSD)
+        From :func:`wafer_lib.evaluation.exposure.cumulative_psd` (m^2); drawn in nm^2.
+    acceleration : array_like, shape (N,), optional
+        Set-point acceleration, scaled to the error axis and dashed.
+    scan_window : (t0, t1), optional
+        Scanning interval, shaded grey.
+
+    Axes: 0 errors, 1 M_A (solid) and M_SD (dashed), 2 cumulative PSD.
+    """
+    tv = np.asarray(t, dtype=float)
+    fig = Figure(figsize=(9, 8), layout="constrained")
+    a0, a1, a2 = fig.subplots(3, 1)
+    for k, (label, e) in enumerate(errors.items()):
+        a0.plot(tv * 1e3, np.asarray(e) * 1e9, color=f"C{k}", lw=0.8, label=label)
+        a1.plot(
+            tv * 1e3, np.asarray(ma[label]) * 1e9, color=f"C{k}", lw=1.0, label=f"$M_A$ {label}"
+        )
+        a1.plot(
+            tv * 1e3,
+            np.asarray(msd[label]) * 1e9,
+            color=f"C{k}",
+            ls="--",
+            lw=1.0,
+            label=f"$M_{{SD}}$ {label}",
+        )
+        fk, ck = psd[label]
+        a2.semilogx(np.asarray(fk)[1:], np.asarray(ck)[1:] * 1e18, color=f"C{k}", label=label)
+    if acceleration is not None:
+        acc = np.asarray(acceleration, dtype=float)
+        top = max(float(np.max(np.abs(np.asarray(e)))) for e in errors.values()) * 1e9
+        scale = top / max(float(np.max(np.abs(acc))), 1e-300)
+        a0.plot(tv * 1e3, acc * scale, "k--", lw=0.8, label="acceleration (scaled)")
+    if scan_window is not None:
+        for ax in (a0, a1):
+            ax.axvspan(scan_window[0] * 1e3, scan_window[1] * 1e3, color="0.85", zorder=0)
+    a0.set_ylabel("e (nm)")
+    a1.set_ylabel("filtered e (nm)")
+    a1.set_xlabel("time (ms)")
+    a2.set_xlabel("frequency (Hz)")
+    a2.set_ylabel("cumulative PSD (nm$^2$)")
+    for ax in (a0, a1, a2):
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+# ----------------------------------------------------------------------------- private
+
+
+def _db(x: NDArray) -> NDArray:
+    return 20.0 * np.log10(np.maximum(np.abs(x), 1e-300))
+
+
+def _phase_deg(x: NDArray) -> NDArray:
+    return np.degrees(np.unwrap(np.angle(x)))

@@ -1,0 +1,323 @@
+"""Paper A's wafer stage: the true (simulated) machine and the nominal model methods may use.
+
+The stage is a single mass with viscous damping driven by a linear motor (paper A, Eq 1),
+
+.. math::
+
+    m \\ddot y + b \\dot y = k u + d, \\qquad P(s) = \\frac{k}{m s^2 + b s}
+    = \\frac{11.7}{5.3 s^2 + 7.2 s} \\quad \\text{(Eq 2)},
+
+with u in volts and y in metres, sampled at ``Ts = 0.4 ms`` (below Eq 3). The disturbance d is
+the force ripple of the linear motor, Eq (4) in its position-only form and Eq (5) in its
+current-dependent form,
+
+.. math::
+
+    F_{rip} = u \\sum_{k=1}^{N} A_k \\cos(k \\tfrac{2\\pi}{P} y) + B_k \\sin(k \\tfrac{2\\pi}{P} y),
+
+plus a non-repeating force disturbance; the position sensor adds white measurement noise.
+
+Two worlds are kept apart here:
+
+* :class:`StageA` is the machine. Its parameters (:class:`StageAParams`) may differ from the
+  nominal model: mass, damping and motor constant, an unmodelled resonance of the measured
+  output and an input delay can be dialled in. It answers experiments through
+  :meth:`StageA.run`, which returns only what a real machine would record.
+* :class:`NominalModelA` is what a tuning method may know: the identified model of Eq (2) and
+  the (known) feedback controller. It is a separate object; nothing in it reads the machine.
+
+Sampling
+--------
+The plant is sampled exactly with a zero-order hold (matrix exponential), for both the motor
+input u and the disturbance force. The ripple force is evaluated at the sample instant (from
+the true position and the applied voltage) and held over the sample like the input: this is
+the modelling choice that makes the loop a discrete-time system simulated without integration
+error. Within a sample the stage moves by ``v Ts = 75 um`` at most, 0.3% of the default
+magnet pitch, so the held ripple differs from the continuous one by well under 1%.
+
+Default ripple
+--------------
+The paper gives no values. The defaults below (24 mm magnet pitch, two harmonics of 0.3 and
+0.1 N/V) make the ripple, seen through the PID loop, the dominant error during the scan:
+a peak of a few hundred nanometres with the nominal-model feedforward, far above the 0.5 nm
+measurement noise, the scale of paper A's Table 1 (rows 1, 4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+from numpy.typing import NDArray
+
+from wafer_lib import _checks
+from wafer_lib.machines.loop import SampledLoop, simulate_loop
+from wafer_lib.models.data import OnlineLaw, Trial
+from wafer_lib.models.nominal_a import DAMPING, GAIN, MAGNET_PITCH, MASS, TS, rigid_body_matrices
+from wafer_lib.models.pid import PIDParams, pid_discrete
+from wafer_lib.models.trajectory import Trajectory
+
+__all__ = [
+    "RippleParams",
+    "StageAParams",
+    "StageA",
+    "ripple_force",
+    "comparison_machine",
+    "quiet",
+]
+
+
+@dataclass(frozen=True)
+class RippleParams:
+    """Force-ripple model of Eqs (4)-(5); amplitudes in N/V (Eq 5) or N (Eq 4)."""
+
+    pitch: float = MAGNET_PITCH  # magnet pitch P (m), the motor's data sheet value
+    cos_amplitudes: tuple[float, ...] = (0.3, 0.1)  # A_1 .. A_N
+    sin_amplitudes: tuple[float, ...] = (0.15, -0.05)  # B_1 .. B_N
+    current_dependent: bool = True  # True: Eq (5), ripple scales with u; False: Eq (4)
+
+    def __post_init__(self) -> None:
+        _checks.positive("pitch", self.pitch)
+        a = _checks.finite_array("cos_amplitudes", self.cos_amplitudes)
+        b = _checks.finite_array("sin_amplitudes", self.sin_amplitudes)
+        if a.size != b.size:
+            raise ValueError(
+                f"cos_amplitudes and sin_amplitudes must have the same length, got "
+                f"{a.size} and {b.size}"
+            )
+
+    @property
+    def harmonics(self) -> int:
+        """Number N of harmonics."""
+        return len(self.cos_amplitudes)
+
+
+@dataclass(frozen=True)
+class StageAParams:
+    """The true machine of paper A; defaults equal the nominal model of Eq (2)."""
+
+    mass: float = MASS  # m in Eq (1) (kg): Eq (2) denominator
+    damping: float = DAMPING  # b in Eq (1) (N s/m): Eq (2) denominator
+    gain: float = GAIN  # k in Eq (1), motor/amplifier constant (N/V): Eq (2) numerator
+    Ts: float = TS  # sampling time (s), paper A below Eq (3)
+    ripple: RippleParams = field(default_factory=RippleParams)  # d of Eqs (4)-(5)
+    resonance_hz: float | None = None  # unmodelled output resonance (Hz); None: absent
+    resonance_damping: float = 0.05  # relative damping of that resonance
+    delay_samples: int = 0  # extra input delay (samples) the nominal model does not know
+    noise_std: float = 0.5e-9  # white position-measurement noise (m, standard deviation)
+    disturbance_std: float = 0.004  # non-repeating white force disturbance (N, std per sample)
+
+    def __post_init__(self) -> None:
+        _checks.positive("mass", self.mass)
+        _checks.nonnegative("damping", self.damping)
+        _checks.positive("gain", self.gain)
+        _checks.positive("Ts", self.Ts)
+        if self.resonance_hz is not None:
+            _checks.in_range("resonance_hz", self.resonance_hz, 0.0, 0.5 / self.Ts)
+        _checks.in_range("resonance_damping", self.resonance_damping, 0.0, 1.0, closed=True)
+        if isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, int):
+            raise ValueError(f"delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        if self.delay_samples < 0:
+            raise ValueError(f"delay_samples must be an integer >= 0, got {self.delay_samples!r}")
+        _checks.nonnegative("noise_std", self.noise_std)
+        _checks.nonnegative("disturbance_std", self.disturbance_std)
+
+
+class StageA:
+    """The simulated wafer stage of paper A: answers experiments, hides its insides.
+
+    Parameters
+    ----------
+    params : StageAParams, optional
+        The true machine (defaults equal the nominal model, with ripple and noise).
+    controller : PIDParams, optional
+        The fixed feedback controller running on the machine (paper A Eq 3).
+
+    Examples
+    --------
+    >>> from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
+    >>> from wafer_lib.models.trajectory import scan_trajectory
+    >>> machine = StageA()
+    >>> traj = scan_trajectory()
+    >>> trial = machine.run(traj, nominal_feedforward(NominalModelA(), traj), seed=0)
+    >>> trial.error.shape == traj.t.shape
+    True
+    """
+
+    def __init__(self, params: StageAParams | None = None, controller: PIDParams | None = None):
+        self._params = StageAParams() if params is None else params
+        self._controller = PIDParams() if controller is None else controller
+        self._loop = _build_loop(self._params, self._controller)
+
+    @property
+    def Ts(self) -> float:
+        """Sampling time (s): public knowledge of any machine."""
+        return self._params.Ts
+
+    def run(
+        self,
+        reference: Trajectory,
+        feedforward: NDArray[np.float64] | None = None,
+        *,
+        seed: int = 0,
+        online_law: OnlineLaw | None = None,
+    ) -> Trial:
+        """Run one closed-loop trial and return what the machine records.
+
+        Parameters
+        ----------
+        reference : Trajectory
+            The reference to track; its ``Ts`` must equal the machine's.
+        feedforward : ndarray, shape (N,), optional
+            Feedforward voltage u_f, held by the ZOH over each sample; zeros if omitted.
+        seed : int
+            Seed of the generator drawing this trial's measurement noise and non-repeating
+            disturbance (a different seed is a different, independent realisation).
+        online_law : OnlineLaw, optional
+            A feedforward law the machine's controller runs sample by sample (it sees r, the
+            measured y, u_c and the fixed feedforward; see :mod:`wafer_lib.machines.loop`), e.g.
+            paper
+            A's adaptive feedforward; None: the fixed feedforward only.
+
+        Returns
+        -------
+        Trial
+            Time, reference, measured output, error, feedback and feedforward effort.
+        """
+        if not np.isclose(reference.Ts, self.Ts, rtol=1e-12, atol=0.0):
+            raise ValueError(
+                f"reference.Ts must equal the machine's Ts={self.Ts}, got {reference.Ts!r}"
+            )
+        n = reference.n
+        # simulate_loop validates the feedforward (finite, length N) and names it.
+        u_ff = np.zeros(n) if feedforward is None else feedforward
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        rng = np.random.default_rng(seed)
+        # Noise first, then the force; a zero level draws nothing (the other stream is the
+        # same either way only when both levels are nonzero).
+        p = self._params
+        noise = p.noise_std * rng.standard_normal(n) if p.noise_std > 0 else np.zeros(n)
+        force = p.disturbance_std * rng.standard_normal(n) if p.disturbance_std > 0 else np.zeros(n)
+        return simulate_loop(self._loop, reference, u_ff, noise, force, law=online_law)
+
+
+def comparison_machine() -> StageAParams:
+    """Return the true machine on which paper A's methods are compared (paper A chapters).
+
+    A perfect simulated machine would make the comparison meaningless: every method would
+    reach the noise floor. This machine differs from the nominal model of Eq (2) the way a
+    real one differs from its identified model:
+
+    * mass 5.6 kg (+5.7 %), damping 6.5 N s/m (-10 %), motor constant 11.2 N/V (-4.3 %);
+    * an unmodelled output resonance at 900 Hz with 3 % damping (a sensor-frame mode);
+    * one sample of computation delay on the input;
+    * the default force ripple, 0.5 nm measurement noise and the non-repeating force
+      disturbance.
+
+    With the PID of Eq (3) its loop keeps a 117.5 Hz crossover, 44.7 deg phase margin,
+    7.3 dB gain margin and a 6.06 dB peak sensitivity (nominal: 126.9 Hz, 60.8 deg,
+    15.5 dB, 2.89 dB; checked in the tests).
+
+    Examples
+    --------
+    >>> comparison_machine().delay_samples
+    1
+    """
+    return StageAParams(
+        mass=5.6,
+        damping=6.5,
+        gain=11.2,
+        resonance_hz=900.0,
+        resonance_damping=0.03,
+        delay_samples=1,
+    )
+
+
+def quiet(params: StageAParams | None = None, *, ripple: bool = True) -> StageAParams:
+    """The same machine without its non-repeating parts: no measurement noise, no force noise.
+
+    Parameters
+    ----------
+    params : StageAParams, optional
+        The machine to quieten (default: the nominal-equal :class:`StageAParams`).
+    ripple : bool, optional
+        Keep the force ripple (True) or remove it as well (False, a purely linear machine).
+
+    Returns
+    -------
+    StageAParams
+        ``params`` with ``noise_std = disturbance_std = 0`` (and a zero ripple if asked): a
+        trial on it is deterministic, which is what exact checks (certificates, gradients
+        against finite differences) need.
+
+    Examples
+    --------
+    >>> q = quiet(comparison_machine(), ripple=False)
+    >>> q.noise_std, q.disturbance_std, q.ripple.cos_amplitudes, q.delay_samples
+    (0.0, 0.0, (0.0,), 1)
+    """
+    import dataclasses
+
+    p = StageAParams() if params is None else params
+    changes: dict = {"noise_std": 0.0, "disturbance_std": 0.0}
+    if not ripple:
+        changes["ripple"] = RippleParams(
+            pitch=p.ripple.pitch, cos_amplitudes=(0.0,), sin_amplitudes=(0.0,)
+        )
+    return dataclasses.replace(p, **changes)
+
+
+def ripple_force(ripple: RippleParams, position: NDArray, voltage: NDArray) -> NDArray:
+    """Return the force ripple of Eq (5) (or Eq (4) if not current dependent), in N.
+
+    Examples
+    --------
+    >>> r = RippleParams(pitch=0.02, cos_amplitudes=(1.0,), sin_amplitudes=(0.0,))
+    >>> float(ripple_force(r, np.array([0.0]), np.array([2.0]))[0])
+    2.0
+    """
+    y = np.asarray(position, dtype=float)
+    u = np.asarray(voltage, dtype=float)
+    w = 2.0 * np.pi / ripple.pitch
+    total = np.zeros(np.broadcast(y, u).shape)
+    for k, (a, b) in enumerate(
+        zip(ripple.cos_amplitudes, ripple.sin_amplitudes, strict=True), start=1
+    ):
+        total = total + a * np.cos(k * w * y) + b * np.sin(k * w * y)
+    return u * total if ripple.current_dependent else total
+
+
+def _build_loop(p: StageAParams, controller: PIDParams) -> SampledLoop:
+    """Assemble the machine's sampled loop: exact ZOH plant, PID, ripple, delay."""
+    A, B, C = rigid_body_matrices(p.mass, p.damping, p.gain)
+    if p.resonance_hz is not None:
+        # Output resonance w^2/(s^2 + 2 zeta w s + w^2) between the stage and its sensor.
+        w = 2.0 * np.pi * p.resonance_hz
+        z = p.resonance_damping
+        Ar = np.array([[0.0, 1.0], [-(w**2), -2.0 * z * w]])
+        A = np.block([[A, np.zeros((2, 2))], [np.array([[0.0, 0.0], [w**2, 0.0]]), Ar]])
+        B = np.vstack([B, np.zeros((2, 2))])
+        C = np.array([[0.0, 0.0, 1.0, 0.0]])
+    plant = ct.c2d(ct.ss(A, B, C, np.zeros((1, 2))), p.Ts, method="zoh")
+    position_row = np.zeros(plant.nstates)
+    position_row[0] = 1.0  # the rigid-body position sets the ripple phase
+    cd = pid_discrete(controller, p.Ts)
+    return SampledLoop(
+        Ap=np.asarray(plant.A),
+        Bu=np.asarray(plant.B[:, 0]),
+        Bf=np.asarray(plant.B[:, 1]),
+        Cy=np.asarray(plant.C[0]),
+        Cpos=position_row,
+        Ac=np.asarray(cd.A),
+        Bc=np.asarray(cd.B[:, 0]),
+        Cc=np.asarray(cd.C[0]),
+        Dc=float(cd.D[0, 0]),
+        delay=p.delay_samples,
+        ripple_wavenumber=2.0 * np.pi / p.ripple.pitch,
+        ripple_cos=np.asarray(p.ripple.cos_amplitudes, dtype=float),
+        ripple_sin=np.asarray(p.ripple.sin_amplitudes, dtype=float),
+        ripple_current_dependent=p.ripple.current_dependent,
+        Ts=p.Ts,
+    )

@@ -1,0 +1,126 @@
+"""Frequency-domain properties of a sampled feedback loop: crossover, margins, peak |S|.
+
+Computed on a dense logarithmic frequency grid up to Nyquist from the open loop
+``L(e^{jwTs}) = P(e^{jwTs}) C(e^{jwTs})``, never from a simplified closed loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+from numpy.typing import NDArray
+
+from wafer_lib import _checks
+
+__all__ = ["LoopProperties", "loop_properties", "frequency_response", "frequency_grid"]
+
+
+@dataclass(frozen=True)
+class LoopProperties:
+    """Classical robustness figures of one loop."""
+
+    crossover_hz: float  # first gain crossover |L| = 1 (Hz): the bandwidth omega_B / 2 pi
+    phase_margin_deg: float  # 180 + angle L at the crossover (deg)
+    gain_margin_db: float  # min -20 log10 |L| over -180 deg crossings above crossover (dB)
+    peak_sensitivity_db: float  # max |S| over the grid (dB); its inverse is the modulus margin
+    peak_sensitivity_hz: float  # where max |S| occurs (Hz)
+    closed_loop_stable: bool  # all closed-loop poles strictly inside the unit circle
+
+    @property
+    def bandwidth(self) -> float:
+        """The crossover as an angular frequency omega_B (rad/s)."""
+        return 2.0 * np.pi * self.crossover_hz
+
+    @property
+    def modulus_margin(self) -> float:
+        """Distance of L to -1: ``1 / max |S|``."""
+        return float(10.0 ** (-self.peak_sensitivity_db / 20.0))
+
+
+def frequency_grid(Ts: float, n: int = 20000, f_min: float = 0.1) -> NDArray[np.float64]:
+    """Return ``n`` log-spaced frequencies (Hz) from ``f_min`` up to just below Nyquist.
+
+    Examples
+    --------
+    >>> f = frequency_grid(4e-4, n=5)
+    >>> round(float(f[0]), 3), bool(f[-1] < 1250.0)
+    (0.1, True)
+    """
+    _checks.positive("Ts", Ts)
+    _checks.positive_int("n", n)
+    nyq = 0.5 / Ts
+    _checks.in_range("f_min", f_min, 0.0, nyq)
+    return np.logspace(np.log10(f_min), np.log10(nyq * (1 - 1e-6)), n)
+
+
+def frequency_response(sys: ct.LTI, f_hz: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """Return the complex frequency response of a SISO system at ``f_hz`` (Hz)."""
+    f = _checks.finite_array("f_hz", f_hz)
+    w = 2.0 * np.pi * f
+    x = np.exp(1j * w * sys.dt) if sys.dt else 1j * w
+    ss = ct.ss(sys)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
+    if A.shape[0] == 0:
+        return np.full(x.shape, D[0, 0], dtype=complex)
+    # Batched solves of (x I - A) v = B: exact state-space evaluation, no polynomial
+    # coefficients (which lose the pole-zero pairs near z = 1), fast for small orders.
+    eye = np.eye(A.shape[0])
+    M = x[:, None, None] * eye[None] - A[None]
+    v = np.linalg.solve(M, np.broadcast_to(B[:, :1], (x.size, *B[:, :1].shape)))
+    return (v[:, :, 0] @ C[0] + D[0, 0]).astype(complex)
+
+
+def loop_properties(plant: ct.LTI, controller: ct.LTI, n: int = 20000) -> LoopProperties:
+    """Return crossover, margins and peak sensitivity of the loop ``plant * controller``.
+
+    Parameters
+    ----------
+    plant, controller : control.LTI
+        Discrete-time SISO systems with the same ``dt``.
+    n : int
+        Number of grid points up to Nyquist.
+
+    Returns
+    -------
+    LoopProperties
+
+    Examples
+    --------
+    >>> from wafer_lib.models.nominal_a import NominalModelA
+    >>> m = NominalModelA()
+    >>> p = loop_properties(m.plant_discrete(), m.controller_discrete())
+    >>> round(p.crossover_hz), round(p.phase_margin_deg), p.closed_loop_stable
+    (127, 61, True)
+    """
+    if not plant.dt or plant.dt != controller.dt:
+        raise ValueError(
+            f"plant and controller must be discrete with equal dt, got "
+            f"{plant.dt!r} and {controller.dt!r}"
+        )
+    f = frequency_grid(plant.dt, n)
+    L = frequency_response(plant, f) * frequency_response(controller, f)
+    mag = np.abs(L)
+    above = mag >= 1.0
+    idx = np.flatnonzero(above[:-1] & ~above[1:])
+    if idx.size == 0:
+        raise ValueError("the loop has no gain crossover below Nyquist")
+    i = idx[0]
+    # Interpolate |L| = 1 in log-log between grid points i and i+1.
+    lf = np.log(f[i : i + 2])
+    lm = np.log(mag[i : i + 2])
+    fc = float(np.exp(lf[0] + (0 - lm[0]) * (lf[1] - lf[0]) / (lm[1] - lm[0])))
+    phase = np.unwrap(np.angle(L))
+    pm_raw = float(np.degrees(np.interp(np.log(fc), lf, phase[i : i + 2])) + 180.0)
+    pm = (pm_raw + 180.0) % 360.0 - 180.0
+    # Phase crossings of -180 deg (mod 360) after the crossover.
+    ph = np.degrees(phase)
+    k = np.floor((ph + 180.0) / 360.0)
+    cross = np.flatnonzero((np.diff(k) != 0) & (f[:-1] > fc))
+    gm = float(np.min(-20.0 * np.log10(mag[cross]))) if cross.size else np.inf
+    S = 1.0 / (1.0 + L)
+    j = int(np.argmax(np.abs(S)))
+    cl = ct.feedback(plant * controller, 1)
+    stable = bool(np.all(np.abs(ct.poles(cl)) < 1.0))
+    return LoopProperties(fc, pm, gm, float(20 * np.log10(np.abs(S[j]))), float(f[j]), stable)

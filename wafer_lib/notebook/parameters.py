@@ -1,0 +1,326 @@
+"""The notebooks' parameters: names, types and allowed values, checked before any work.
+
+Every notebook of the book has a papermill ``parameters`` cell (``name: type = default  #
+meaning``, which ``papermill --help-notebook`` lists). This module holds, for each notebook, the
+allowed range of each of those parameters, so that a re-run with a bad value or a misspelt name
+fails at once, naming the parameter and what it accepts, instead of running for minutes:
+
+- the notebook's first cell after its parameters (and after papermill's injected cell) calls
+  :func:`check_namespace` on its ``globals()``: a value of the wrong type or out of range raises
+  :class:`ParameterError`; so does a name papermill injected that the notebook does not declare
+  (papermill itself only warns about those);
+- ``make run`` (``scripts/run_notebook.py``) calls :func:`check_values` on the command line's
+  ``-p`` values before it starts a kernel.
+
+A test compares each spec here with the notebook's parameters cell (same names, same types), so
+the two cannot drift apart.
+
+>>> check_values("stage_a", {"scan_velocity": 0.25})
+{'scan_velocity': 0.25}
+>>> def show(notebook, values):
+...     try:
+...         check_values(notebook, values)
+...     except ParameterError as exc:
+...         print(exc)
+>>> show("stage_a", {"scan_velocty": 0.25})  # doctest: +NORMALIZE_WHITESPACE
+stage_a has no parameter 'scan_velocty' (did you mean 'scan_velocity'?);
+its parameters are seed, output_dir, scan_velocity
+>>> show("ilc", {"iterations": 3})  # doctest: +NORMALIZE_WHITESPACE
+ilc: iterations must be an integer in [9, 1000] (the paper's 9 iterations are the top-level
+result; the converged result comes no earlier), got 3
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+from collections.abc import Mapping, MutableMapping
+from typing import Any
+
+from wafer_lib.evaluation.paper_a import TABLE_1
+from wafer_lib.experiments.settings import Param, ParameterError, parameters_of
+from wafer_lib.models.nominal_a import NominalModelA
+
+__all__ = [
+    "BOOK_RUNS",
+    "book_run",
+    "Param",
+    "ParameterError",
+    "NOTEBOOK_PARAMETERS",
+    "check_namespace",
+    "check_values",
+    "describe",
+]
+
+
+# --- shared parameters ---------------------------------------------------------------------------
+_SEED = Param("seed", int, 0, 0, 2**32 - 1, why="a NumPy seed")
+_OUTPUT_DIR = Param("output_dir", str, None, why="a folder, created if missing")
+_VELOCITY_WHY = "m/s; paper A scans at 0.1875"
+_SCAN_VELOCITY = Param("scan_velocity", float, 0.1875, 0.05, 0.5, why=_VELOCITY_WHY)
+_NEW_SCAN_VELOCITY = Param(
+    "new_scan_velocity", float, 0.25, 0.05, 0.5, why=_VELOCITY_WHY + "; not scan_velocity"
+)
+
+#: The Q-filter's cutoff must stay below Nyquist / 1.6 of paper A's sampled stage, since the ILC
+#: chapter's long runs also try 1.6 times the cutoff.
+_ILC_Q_LIMIT_HZ = 0.5 / NominalModelA().Ts / 1.6
+
+
+def _learning_iterations(method: str, default: int, high: int) -> Param:
+    """``iterations`` of a learning chapter: at least the paper's count for ``method``."""
+    paper = TABLE_1[method].iterations
+    return Param(
+        "iterations",
+        int,
+        default,
+        paper,
+        high,
+        why=f"the paper's {paper} iterations are the top-level result; the converged result "
+        "comes no earlier",
+    )
+
+
+#: Notebooks whose run is a library function with a settings class: ``notebook: (module,
+#: class, extra)``. Their parameters are the settings' fields in order (defaults and ranges
+#: from :func:`wafer_lib.experiments.settings.parameters_of`) followed by the notebook-only
+#: ``extra`` ones (folders), the order of the notebook's parameters cell.
+SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {}
+
+#: For each notebook (file stem) without a settings class, its parameters in the order of its
+#: parameters cell.
+_LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {
+    "stage_a": (_SEED, _OUTPUT_DIR, _SCAN_VELOCITY),
+    "ilc": (
+        _SEED,
+        _OUTPUT_DIR,
+        _SCAN_VELOCITY,
+        _learning_iterations("ilc", 30, 1000),
+        Param(
+            "q_cutoff_hz",
+            float,
+            500.0,
+            0.0,
+            _ILC_Q_LIMIT_HZ,
+            low_open=True,
+            high_open=True,
+            why="Hz; below Nyquist / 1.6, the long runs also try 1.6 times the cutoff",
+        ),
+        Param("weight_du", float, 1e-11, 0.0, 1.0, low_open=True, why="the error's weight is 1"),
+        Param("p_alpha", float, 3e4, 0.0, 1e7, low_open=True, why="the gain alpha of Eq 12"),
+        Param("p_iterations", int, 400, 1, 5000),
+        Param("long_iterations", int, 300, 1, 5000),
+        Param("certificate_samples", int, 200, 20, 3000, why="dense O(N^3) certificates"),
+    ),
+    "ift_feedforward": (
+        _SEED,
+        _OUTPUT_DIR,
+        _SCAN_VELOCITY,
+        _learning_iterations("ift", 20, 500),
+        Param("harmonics", int, 2, 0, 6, why="N of Eq 19"),
+        Param("step_size", float, 0.5, 0.0, 1.0, low_open=True, why="gamma of Eq 21"),
+        Param("regularization", float, 1e-3, 0.0, 1e3, why="relative to the Gauss-Newton diagonal"),
+        _NEW_SCAN_VELOCITY,
+    ),
+    "adaptive_feedforward": (
+        _SEED,
+        _OUTPUT_DIR,
+        _SCAN_VELOCITY,
+        Param("iterations", int, 10, 1, 200),
+        Param("rho", float, 2e-5, 0.0, 1.0, low_open=True, why="V^2 m/N, rho of Eq 25"),
+        Param("lam", float, 300.0, 0.0, 1e4, low_open=True, why="1/s, lambda of Eq 22"),
+        Param("eta", float, 10.0, 0.0, 1e4, why="V s/m"),
+    ),
+    "comparison": (
+        _SEED,
+        _OUTPUT_DIR,
+        _SCAN_VELOCITY,
+        Param("results_dir", str, None, why="the folder of the three method runs' results"),
+        _NEW_SCAN_VELOCITY,
+        Param("study_seeds", int, 3, 1, 50),
+    ),
+    "constrained_ift": (
+        _SEED,
+        _OUTPUT_DIR,
+        Param("iterations", int, 6, 6, 50, why="the paper's i = 5 plus one step to judge it"),
+        Param("constrained", bool, True),
+        Param("step_rule", str, "trust_region", choices=("trust_region", "paper")),
+        Param(
+            "slit",
+            float,
+            0.002,
+            0.0,
+            0.02,
+            low_open=True,
+            why="m; the exposure window s / v must fit the 500-sample evaluation record",
+        ),
+    ),
+    "performance": (
+        _SEED,
+        _OUTPUT_DIR,
+        Param("max_trial_n", int, 100_000, 1000, 1_000_000, why="samples"),
+        Param("max_dense_n", int, 4000, 1000, 12_000, why="samples; the dense solve is O(N^3)"),
+    ),
+}
+
+
+#: The parameter sets the book itself runs (``make book``), as changes from the defaults: the
+#: notebooks assert their claims at these and only report them elsewhere (:func:`book_run`).
+BOOK_RUNS: dict[str, tuple[dict[str, Any], ...]] = {
+    "constrained_ift": ({}, {"constrained": False}),  # Fig 8: the same notebook without constraint
+}
+
+
+def book_run(notebook: str, namespace: Mapping[str, Any]) -> bool:
+    """True if the parameters in ``namespace`` are one of the book's own runs of ``notebook``.
+
+    Folder parameters (default None in the spec: ``output_dir``, ``results_dir``) are ignored.
+    The notebooks pass this as ``strict`` to :class:`wafer_lib.notebook.expectations.Expectations`.
+
+    >>> book_run("stage_a", {"seed": 0, "output_dir": "x", "scan_velocity": 0.1875})
+    True
+    >>> book_run("stage_a", {"seed": 1, "output_dir": "x", "scan_velocity": 0.1875})
+    False
+    """
+    spec = [p for p in _spec(notebook) if p.default is not None]
+    values = {p.name: namespace[p.name] for p in spec}
+    defaults = {p.name: p.default for p in spec}
+    return any(values == {**defaults, **run} for run in BOOK_RUNS.get(notebook, ({},)))
+
+
+def describe(notebook: str) -> str:
+    """One line per parameter of ``notebook``: name, type and allowed values."""
+    return "\n".join(f"{p.name} ({p.kind.__name__}): {p.rule()}" for p in _spec(notebook))
+
+
+def check_values(notebook: str, values: Mapping[str, Any]) -> dict[str, Any]:
+    """Check parameter values given for ``notebook`` (e.g. the ``-p`` values of a re-run).
+
+    Raises :class:`ParameterError` for a name the notebook does not have (suggesting the closest
+    one) or a bad value; returns the values, ints converted to floats for float parameters.
+    """
+    spec = {p.name: p for p in _spec(notebook)}
+    unknown = [name for name in values if name not in spec]
+    if unknown:
+        raise ParameterError(_unknown_message(notebook, unknown[0], spec))
+    try:
+        return {name: spec[name].check(value) for name, value in values.items()}
+    except ParameterError as exc:
+        raise ParameterError(f"{notebook}: {exc}") from None
+
+
+def check_namespace(notebook: str, namespace: MutableMapping[str, Any]) -> None:
+    """Check the parameters of ``notebook`` as they stand in its ``globals()``.
+
+    Call it in the cell right after the parameters cell (and papermill's injected cell). Every
+    declared parameter must hold an allowed value (float parameters given as ints are
+    converted in ``namespace``), and no other parameter may have been given:
+
+    - in a kernel (IPython keeps each cell's source in ``In``), every name assigned by the cell
+      that ran just before this one must be declared when that cell is papermill's injected
+      cell (``# Parameters ...``) or the parameters cell (it assigns a declared name); so a
+      second "Run all" in Jupyter, whose globals still hold the first run's results, is not
+      mistaken for unknown parameters, and a reader's own cell run out of order is ignored;
+    - elsewhere (no ``In``), every public name whose value is plain data (what papermill
+      injects: numbers, strings, bools, None, lists, dicts) must be declared.
+    """
+    spec = {p.name: p for p in _spec(notebook)}
+    history = namespace.get("In")
+    if isinstance(history, list) and len(history) >= 2:
+        previous = str(history[-2])
+        given, other_targets = _assigned_names(previous)
+        if previous.lstrip().startswith("# Parameters"):  # papermill's injected cell
+            if other_targets:
+                raise ParameterError(
+                    f"{notebook}: papermill injected {other_targets[0]!r}, not a parameter name"
+                )
+        elif not set(given) & set(spec):
+            given = []  # not the parameters cell (a cell of the reader's own, run out of order)
+    else:
+        given = [
+            name
+            for name, value in namespace.items()
+            if not (name.startswith("_") or name in _IPYTHON_NAMES or callable(value))
+        ]
+    for name in given:
+        if name not in spec:
+            raise ParameterError(_unknown_message(notebook, name, spec))
+    for name, p in spec.items():
+        if name not in namespace:
+            raise ParameterError(f"{notebook}: the parameters cell does not define {name}")
+        try:
+            namespace[name] = p.check(namespace[name])
+        except ParameterError as exc:
+            raise ParameterError(f"{notebook}: {exc}") from None
+
+
+def _assigned_names(source: str) -> tuple[list[str], list[str]]:
+    """(names, other targets) that the top-level assignments of a cell's source assign.
+
+    Tuple targets count name by name; a target that is not a name (``x[0] = ...``) goes to the
+    second list as source text. A cell that does not parse (IPython magics) assigns nothing.
+    """
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return [], []
+    names: list[str] = []
+    others: list[str] = []
+
+    def target(node: ast.expr) -> None:
+        if isinstance(node, ast.Name):
+            names.append(node.id)
+        elif isinstance(node, (ast.Tuple, ast.List)):
+            for element in node.elts:
+                target(element)
+        else:
+            others.append(ast.unparse(node))
+
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            for t in node.targets:
+                target(t)
+        elif isinstance(node, (ast.AnnAssign, ast.AugAssign)):
+            target(node.target)
+    return names, others
+
+
+#: Names IPython defines in every kernel's namespace.
+_IPYTHON_NAMES = frozenset({"In", "Out", "get_ipython", "exit", "quit", "open"})
+
+
+def _spec(notebook: str) -> tuple[Param, ...]:
+    try:
+        return NOTEBOOK_PARAMETERS[notebook]
+    except KeyError:
+        known = ", ".join(sorted(NOTEBOOK_PARAMETERS))
+        raise ParameterError(f"no notebook named {notebook!r}; the notebooks are {known}") from None
+
+
+class _Specs(Mapping):
+    """``{notebook: parameters}``; a settings class is imported only when its notebook is asked."""
+
+    def __getitem__(self, notebook: str) -> tuple[Param, ...]:
+        if notebook in SETTINGS_CLASSES:
+            import importlib
+
+            module, cls, extra = SETTINGS_CLASSES[notebook]
+            settings = getattr(importlib.import_module(module), cls)
+            return parameters_of(settings) + tuple(extra)
+        return _LEGACY_PARAMETERS[notebook]
+
+    def __iter__(self):
+        return iter(sorted(set(SETTINGS_CLASSES) | set(_LEGACY_PARAMETERS)))
+
+    def __len__(self) -> int:
+        return len(set(SETTINGS_CLASSES) | set(_LEGACY_PARAMETERS))
+
+
+#: For each notebook (file stem), its parameters in the order of its parameters cell.
+NOTEBOOK_PARAMETERS: Mapping[str, tuple[Param, ...]] = _Specs()
+
+
+def _unknown_message(notebook: str, name: str, spec: Mapping[str, Param]) -> str:
+    close = difflib.get_close_matches(name, list(spec), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"{notebook} has no parameter {name!r}{hint}; its parameters are " + ", ".join(spec)
