@@ -145,3 +145,25 @@ def test_refuses_what_it_cannot_store():
         Bad(np.array([None, 1], dtype=object)).to_json()
     with pytest.raises(RecordError, match="dict keys must be strings"):
         Bad({1: 2}).to_json()
+
+
+@dataclass(frozen=True)
+class Plain:  # not a Record: a method's own parameters, say
+    gain: float
+    bounds: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class WithPlain(Record):
+    params: Plain
+    maybe: Plain | None = None
+
+
+def test_plain_dataclasses_nest_by_their_field_type(tmp_path):
+    run = WithPlain(Plain(2.0, (1.0, 2.0)), Plain(3.0, ()))
+    back = WithPlain.from_json(run.to_json())
+    assert back == run and isinstance(back.params.bounds, tuple)
+    data = json.loads(run.to_json())
+    data["params"]["__dataclass__"] = "Other"
+    with pytest.raises(RecordError, match="a stored Other"):
+        WithPlain.from_json(json.dumps(data))

@@ -8,7 +8,8 @@ string keys of a hand-made dictionary.
 
 What a field may hold: ``bool``, ``int``, ``float`` (NaN and infinities included, written
 explicitly), ``str``, ``None``, NumPy arrays (numeric, bool or str), tuples, lists and dicts
-of these, and nested :class:`Record` s. ``save`` writes the small values as JSON
+of these, nested :class:`Record` s, and other dataclasses (a method's parameters, say) when
+the field's type names the class. ``save`` writes the small values as JSON
 (``<name>.json``) and every array of more than :data:`INLINE_LIMIT` elements into
 ``<name>.npz`` beside it; ``load`` checks that the file holds the type asked for and names
 the file and the field in every error (missing file, truncated or corrupt JSON, wrong type,
@@ -130,6 +131,12 @@ def _encode(value: Any, arrays: dict | None, path: str = "") -> Any:
         for f in dataclasses.fields(value):
             out[f.name] = _encode(getattr(value, f.name), arrays, f"{path}{f.name}.")
         return out
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        # a plain (frozen) dataclass, e.g. a method's parameters: its fields, by name
+        fields = {}
+        for f in dataclasses.fields(value):
+            fields[f.name] = _encode(getattr(value, f.name), arrays, f"{path}{f.name}.")
+        return {"__dataclass__": type(value).__name__, "fields": fields}
     if isinstance(value, np.ndarray):
         if value.dtype == object:
             raise RecordError(f"{path[:-1]}: object arrays cannot be stored")
@@ -166,6 +173,22 @@ def _decode(value: Any, hint: Any, arrays: dict | None, where: str) -> Any:
             if not (isinstance(cls, type) and issubclass(cls, Record)):
                 raise RecordError(f"{where}: a nested record where the field is not a Record")
             return _decode_record(cls, value, arrays, where)
+        if "__dataclass__" in value:
+            cls = _dataclass_in(hint)
+            if cls is None or cls.__name__ != value["__dataclass__"]:
+                raise RecordError(f"{where}: a stored {value['__dataclass__']} where the field "
+                                  f"is typed {hint!r}")  # fmt: skip
+            hints = typing.get_type_hints(cls)
+            kwargs = {
+                k: _decode(v, hints.get(k), arrays, f"{where}.{k}")
+                for k, v in value["fields"].items()
+            }
+            try:
+                return cls(**kwargs)
+            except (TypeError, ValueError) as exc:
+                raise RecordError(
+                    f"{where}: {cls.__name__} refused the stored values ({exc})"
+                ) from None
         if "__npz__" in value:
             key = value["__npz__"]
             if arrays is None or key not in arrays:
@@ -217,6 +240,16 @@ def _record_in(hint: Any) -> Any:
         if isinstance(arg, type) and issubclass(arg, Record):
             return arg
     return hint
+
+
+def _dataclass_in(hint: Any) -> Any:
+    """The dataclass named by a hint (or inside an Optional/Union hint), else None."""
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return hint
+    for arg in typing.get_args(hint):
+        if isinstance(arg, type) and dataclasses.is_dataclass(arg):
+            return arg
+    return None
 
 
 def _item_hint(hint: Any, i: int) -> Any:

@@ -31,6 +31,8 @@ import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
+from wafer_lib.experiments.records import Record
+
 __all__ = ["Param", "ParameterError", "Settings", "setting", "parameters_of"]
 
 
@@ -147,11 +149,12 @@ def setting(
 
 
 @dataclass(frozen=True)
-class Settings:
+class Settings(Record):
     """Base of a chapter's settings: every field made with :func:`setting` is range-checked.
 
     A value of the wrong type or out of range raises :class:`ParameterError` naming the field
-    and what it accepts; an ``int`` given for a ``float`` field is stored as a float.
+    and what it accepts; an ``int`` given for a ``float`` field is stored as a float. Settings
+    are records: a run stores the settings it ran with, and they load back checked.
     """
 
     def __post_init__(self) -> None:
