@@ -2,7 +2,7 @@
 # plus lint, tests and nbval. Run `make help` for the targets; the README explains the flow.
 #
 # Every executed notebook build/executed/<name>.ipynb depends on its source notebooks/<name>.ipynb,
-# on every wafer_lib/*.py, on the environment stamp, on its papermill arguments (<name>_PARAMS)
+# on every wafer_lib/**/*.py, on the environment stamp, on its papermill arguments (<name>_PARAMS)
 # and on any extra files listed in <name>_DEPS (for a notebook that reads other notebooks'
 # results, e.g. `comparison_DEPS := build/executed/stage_a.ipynb`). The book depends on all
 # executed notebooks, on book/ and on the local MathJax copy. Nothing else triggers a rebuild.

@@ -1,8 +1,7 @@
 """``make bench``: run wafer_lib's benchmarks, print the tables, write build/bench.json.
 
-The benchmarks live in :mod:`wafer_lib.experiments.benchmarks` (the book's Performance page runs
-them
-too); ``--quick`` is what CI runs.
+The benchmarks live in :mod:`wafer_lib.experiments.benchmarks` (the book's Performance page
+runs them too); ``--quick`` is what CI runs.
 """
 
 from wafer_lib.experiments.benchmarks import main

@@ -1,7 +1,8 @@
 """List every number a build of the book shows: glued values and text outputs, per notebook.
 
 ``python scripts/book_numbers.py DIR`` prints, for each executed notebook in ``DIR``, the
-text of every ``glue`` (its ``text/plain`` form; figures as ``<figure>``) and of every
+text of every ``glue`` (its ``text/plain`` form; a figure as ``<figure HASH>``, the start of
+the sha1 of its PNG, so a figure that changes by one pixel shows) and of every
 Markdown/plain-text output. ``--compare OLD NEW`` lists what differs between two builds
 (keys present in one only, or with different text), so a refactoring can show that the
 science did not change (exit status 1 if anything differs). Timings differ between runs:
@@ -11,6 +12,7 @@ science did not change (exit status 1 if anything differs). Timings differ betwe
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import re
 import sys
@@ -27,10 +29,20 @@ def numbers(folder: Path) -> dict[str, str]:
         for cell in nb["cells"]:
             for o in cell.get("outputs", []):
                 data = o.get("data", {})
-                key = o.get("metadata", {}).get("scrapbook", {}).get("name")
+                scrap = o.get("metadata", {}).get("scrapbook", {})
+                key = scrap.get("name")
                 if key is not None:
-                    plain = "".join(data.get("text/plain", ""))
-                    text = "<figure>" if "image/png" in data else plain
+                    # myst-nb stores a glued value under its mime prefix, e.g.
+                    # application/papermill.record/text/plain
+                    prefix = scrap.get("mime_prefix", "")
+                    glued = {k[len(prefix) :]: v for k, v in data.items() if k.startswith(prefix)}
+                    if "image/png" in glued:
+                        png = "".join(glued["image/png"]).encode()
+                        text = f"<figure {hashlib.sha1(png).hexdigest()[:12]}>"
+                    else:
+                        text = "".join(glued.get("text/plain", ""))
+                    if not text:
+                        raise ValueError(f"{path}: glued value {key!r} has no text/plain form")
                     out[f"{name}::{key}"] = text
                     continue
                 if o.get("output_type") == "stream" and o.get("name") == "stdout":

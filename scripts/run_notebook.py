@@ -1,14 +1,13 @@
 """Re-run one notebook with new parameters into its own folder (what ``make run`` calls).
 
 The parameters are checked against ``wafer_lib.notebook.parameters`` before a kernel starts: a
-misspelt
-name or a value out of range fails at once, naming the parameter and what it accepts. The run
-goes to ``build/runs/<name>/`` (or ``--out``), never to the book's ``build/executed/`` or
+misspelt name or a value out of range fails at once, naming the parameter and what it accepts. The
+run goes to ``build/runs/<name>/`` (or ``--out``), never to the book's ``build/executed/`` or
 ``build/results/``; an existing folder is replaced only if an earlier run made it (it holds
-``.wafer-run``) or it is empty. The executed notebook is ``<out>/<name>.ipynb`` and the
-notebook's results (``metrics.json``, ...) land beside it (its ``output_dir`` is the run
-folder). The notebook's progress lines and prints stream to this terminal while it runs, with
-papermill's cell progress bar when the terminal is interactive.
+``.wafer-run``) or it is empty. The executed notebook is ``<out>/<name>.ipynb`` and the notebook's
+results (``metrics.json``, ...) land beside it (its ``output_dir`` is the run folder). The
+notebook's progress lines and prints stream to this terminal while it runs, with papermill's cell
+progress bar when the terminal is interactive.
 
 Usage::
 

@@ -4,9 +4,8 @@ The page (MyST Markdown) lists, for every executed notebook, whether it ran and 
 (papermill records ``metadata.papermill.duration`` in seconds), then each notebook's parameters
 (the defaults of its ``parameters`` cell, with the values papermill injected), then the
 Python and package versions each notebook's kernel ran with (``provenance.json``, written beside
-its ``metrics.json`` by ``wafer_lib.notebook.results.write_metrics``, read from
-``--results/<name>/``),
-then the environment of the build: Python, key package versions and CPU count.
+its results by ``wafer_lib.notebook.chapter.save``, read from ``--results/<name>/``), then
+the environment of the build: Python, key package versions and CPU count.
 
 Usage::
 

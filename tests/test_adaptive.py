@@ -11,7 +11,7 @@ from wafer_lib.methods.adaptive import (
     AdaptiveParams,
     adaptive_feedforward,
     adaptive_law,
-    operations,
+    operation_count,
     operations_per_sample,
     run_adaptive,
     run_adaptive_repeated,
@@ -189,7 +189,11 @@ def test_ideal_theta_and_labels():
 def test_operation_count_against_paper_formula():
     # Table 1 row 8 gives 40 N (per sample 40); this law: 20 N_h + 7 per sample.
     assert operations_per_sample(1) == 27
-    assert operations(1228, 2) == 47 * 1228
+    ops = operation_count(1228, 2)
+    assert (ops.per_iteration, ops.offline, ops.iterations) == (47 * 1228, 0, 1)
+    assert ops.total == 47 * 1228 and operation_count(1228, 1).total == 27 * 1228
+    with pytest.raises(ValueError, match="n_samples"):
+        operation_count(0)
 
 
 @pytest.mark.parametrize(

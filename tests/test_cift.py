@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from wafer_lib.experiments.safety import counted
 from wafer_lib.machines.stage_b import StageB, closed_loop_poles, loop_figures, plant_frf
 from wafer_lib.methods import cift, ift
 from wafer_lib.models import frf
@@ -101,13 +102,22 @@ def test_penalty_and_reestimate():
 
 
 def test_gauss_newton_step_and_trust_region():
+    # one Gauss-Newton update (ift.gauss_newton_step returns the new rho of Eq 7) and one
+    # trust-region clip (ift.trust_region_clip), shared by both IFT methods
     H = np.diag([4.0, 1.0])
-    step = cift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0])
+    rho = np.array([10.0, 2.0])
+    step = ift.gauss_newton_step([8.0, -1.0], H, rho) - rho
     assert_allclose(step, [-2.0, 1.0])  # -H^-1 g
-    assert_allclose(step, ift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0]) - [10.0, 2.0])
-    tr = cift.gauss_newton_step([8.0, -1.0], H, [10.0, 2.0], 0.5, 0.1)
     # largest relative change was 1.0 / 2.0 = 0.5 -> scaled by 0.1 / 0.5, then gamma 0.5
-    assert_allclose(tr, 0.5 * 0.2 * np.array([-2.0, 1.0]))
+    assert ift.trust_region_clip(step, rho, 0.1) == 0.1 / 0.5
+    s = cift.CIFTSettings(step_rule="trust_region", max_relative_change=0.1, max_refinements=1)
+    res = cift.candidate_search(rho, [8.0, -1.0], H, lambda r: (0.0, True), lambda r: 0 * r, s)
+    assert res.accepted and res.effective_step == 0.2
+    assert_allclose(res.rho - rho, 0.2 * np.array([-2.0, 1.0]))
+    paper = cift.CIFTSettings(step_rule="paper", max_refinements=1)
+    res = cift.candidate_search(rho, [8.0, -1.0], H, lambda r: (0.0, True), lambda r: 0 * r, paper)
+    assert res.effective_step == 1.0
+    assert_allclose(res.rho, rho + step)
 
 
 def test_refined_step_size_rule_of_remark_6():
@@ -218,11 +228,12 @@ def test_safety_invariant_on_constrained_runs(seed):
     ctrl = ift.NotchPIDParameterization()
     meas = _coarse_frf(machine, ctrl, seed)
     s = cift.CIFTSettings()
-    before = machine.unstable_experiments
-    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 3, s, seed=seed)
+    res, record = counted(
+        machine, cift.run_constrained_ift, machine, ctrl, meas, ctrl.rho0, 3, s, seed=seed
+    )
     assert res.stopped == "" and res.iterations == 3
-    assert res.experiments == 3 * 4
-    assert res.unstable_experiments == machine.unstable_experiments - before == 0
+    assert res.experiments == 3 * 4 == record.experiments
+    assert record.unstable_experiments == 0 and record.tripped_experiments == 0
     # the invariant: every applied controller predicted stable with g <= psi (here <= eps)
     assert res.max_g_applied_db <= s.psi_db
     assert np.all(res.g_db[1:] <= s.epsilon_db) and np.all(res.predicted_stable)
@@ -273,13 +284,12 @@ def test_effective_step_sizes_of_plain_trust_region_run(stage):
     assert_allclose(res2.effective_step_sizes, res2.step_sizes)
 
 
-def test_unconstrained_paper_steps_record_the_machine_count(stage):
+def test_unconstrained_paper_steps_count_their_experiments(stage):
     machine, ctrl, meas = stage
     s = cift.CIFTSettings(step_rule="paper", constrained=False)
-    n0, u0 = machine.experiments, machine.unstable_experiments
-    res = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 2, s, seed=0)
-    assert res.experiments == machine.experiments - n0
-    assert res.unstable_experiments == machine.unstable_experiments - u0
+    res, record = counted(machine, cift.run_constrained_ift, machine, ctrl, meas, ctrl.rho0, 2, s)
+    assert res.experiments == record.experiments  # the method counts what it asks for
+    assert not hasattr(res, "unstable_experiments")  # only the machine knows (the harness)
     assert np.all(res.step_sizes == 1.0) and res.searches == ()
     assert res.max_g_applied_db > s.psi_db  # full steps violate the bound (the brief's finding)
 
@@ -323,7 +333,7 @@ def test_bad_run_arguments_raise(stage):
     with pytest.raises(ValueError, match="rel_step"):
         cift.g_gradient(RHO0, lambda R: R, np.ones(2), np.zeros(2), rel_step=0.0)
     with pytest.raises(ValueError, match="gamma"):
-        cift.gauss_newton_step([1.0], [[1.0]], [1.0], gamma=2.0)
+        ift.gauss_newton_step([1.0], [[1.0]], [1.0], gamma=2.0)
     with pytest.raises(ValueError, match="alpha"):
         cift.penalty_cost([1.0], 0.0)
     with pytest.raises(ValueError, match="controller"):

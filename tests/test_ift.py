@@ -18,6 +18,7 @@ from wafer_lib.methods.ift import (
     gauss_newton_step,
     ift_estimate,
     run_ift,
+    trust_region_clip,
 )
 from wafer_lib.models.notch_pid import NotchPIDParams, log_gradient_signals
 
@@ -126,7 +127,7 @@ def test_run_ift_on_stage_b_records_history():
     assert run.gradients.shape == (2, 13)
     assert_allclose(run.step_sizes, [0.5, 0.5])
     assert run.experiments == 7 == machine.experiments  # 3 per iteration + final
-    assert run.unstable_experiments == machine.unstable_experiments
+    assert not hasattr(run, "unstable_experiments")  # the machine's count is not the method's
     assert run.stopped == ""
 
 
@@ -138,6 +139,25 @@ def test_gauss_newton_step_is_eq7_and_scale_invariant():
     rho = np.array([1e7, 1e3, 5e2, 3e3, 1.0])
     expected = rho - 0.25 * np.linalg.solve(H, g)
     assert_allclose(gauss_newton_step(g, H, rho, 0.25), expected, rtol=1e-10)
+
+
+def test_trust_region_clip_caps_the_largest_relative_change():
+    rho = np.array([10.0, 2.0, -4.0])
+    step = np.array([1.0, -1.0, 0.4])  # relative changes 0.1, 0.5, 0.1
+    c = trust_region_clip(step, rho, 0.05)
+    assert c == 0.05 / 0.5
+    assert_allclose(np.max(np.abs(c * step / rho)), 0.05)
+    assert trust_region_clip(step, rho, 0.5) == 1.0  # within the cap: no clip
+    assert trust_region_clip(np.zeros(0), np.zeros(0), 0.1) == 1.0
+    with pytest.raises(ValueError, match="max_relative_change"):
+        trust_region_clip(step, rho, 0.0)
+
+
+def test_run_ift_trust_region_moves_every_step_by_the_cap():
+    machine, ctrl = _MassSpringDamper(noise_std=1e-6), _DiscretePI()
+    run = run_ift(machine, ctrl, [2000.0, 2.0e5], iterations=3, seed=0, max_relative_step=0.01)
+    rel = np.abs(np.diff(run.rho, axis=0) / run.rho[:-1]).max(axis=1)
+    assert_allclose(rel, 0.01, rtol=1e-9)  # the full steps are far larger: clipped to the cap
 
 
 # ------------------------------------------------------------------ a different machine
@@ -249,27 +269,23 @@ def test_bad_inputs_raise_naming_parameter():
         NotchPIDParameterization(base="x")
 
 
-class _CountingMSD(_MassSpringDamper):
-    """The mass-spring-damper with a machine count of unstable experiments, already 4 before
-    the run (earlier experiments) and +1 for every experiment with kp above 1e6 (a stand-in
-    criterion)."""
+class _SealedMSD(_MassSpringDamper):
+    """The mass-spring-damper with safety counters a method must never read."""
 
-    def __init__(self):
-        super().__init__()
-        self.unstable_experiments = 4
+    @property
+    def unstable_experiments(self):
+        raise AssertionError("a method read the machine's count of unstable experiments")
 
-    def run(self, controller, w=None, *, seed):
-        self.unstable_experiments += int(controller[0] > 1e6)
-        return super().run(controller, w, seed=seed)
+    @property
+    def experiments(self):
+        raise AssertionError("a method read the machine's count of experiments")
 
 
-def test_run_ift_counts_only_its_own_unstable_experiments():
-    machine, ctrl = _CountingMSD(), _DiscretePI()
+def test_run_ift_never_reads_the_machines_counters():
+    # the safety record is the experiments' business (wafer_lib.experiments.safety.counted)
+    machine, ctrl = _SealedMSD(), _DiscretePI()
     run = run_ift(machine, ctrl, [2000.0, 2.0e5], iterations=2, gamma=1.0, seed=0)
-    assert run.unstable_experiments == 0 and machine.unstable_experiments == 4
-    run2 = run_ift(machine, ctrl, [2.0e6, 2.0e5], iterations=1, gamma=1.0, seed=0)
-    # 3 IFT experiments at kp = 2e6; the final one depends on the step
-    assert run2.unstable_experiments == machine.unstable_experiments - 4 >= 3
+    assert run.experiments == 7 and run.stopped == ""
 
 
 def test_constrained_ift_on_the_second_machine_with_its_own_bound():

@@ -73,19 +73,26 @@ def test_feedforward_for_reference_reuses_cuts_and_extends():
         ie.feedforward_for_reference(u[:-1], TRAJ, TRAJ)
 
 
-def test_operations_count_p_type_is_papers_2n_and_counts_match_formulae():
+def test_operation_count_p_type_is_papers_2n_and_counts_match_formulae():
     n = 500
     p = ie.ilc_law("p_type", MODEL, n)
     # Paper A Table 1 row 8: 2N per iteration (here 2(N - n_d): n_d samples are not updated).
-    assert ie.operations_per_iteration(p, n) == 2 * (n - 1)
+    c = ie.operation_count(p, n, 9)
+    assert (c.per_iteration, c.offline, c.iterations) == (2 * (n - 1), 0, 9)
+    assert c.total == 9 * 2 * (n - 1)
     inv = ie.ilc_law("inverse", MODEL, n)
     k = inv.inverse.n_states
     assert k == 4  # plant (2) + PID with derivative filter (2)
-    assert ie.operations_per_iteration(inv, n) == (2 * k * k + 3 * k + 3) * (n - 1)
+    assert ie.operation_count(inv, n, 1).per_iteration == (2 * k * k + 3 * k + 3) * (n - 1)
+    assert ie.operation_count(inv, n, 1).offline == 0
     no_q = ie.ilc_law("norm_optimal", MODEL, n, q_cutoff_hz=500.0)
     # 4th-order Butterworth = 2 SOS sections, 9 operations each, two passes.
-    assert ie.operations_per_iteration(no_q, n) == (4 * k * k + 9 * k + 6) * (n - 1) + 36 * n
-    assert ie.setup_operations(no_q, n) > 0 == ie.setup_operations(p, n)
+    c = ie.operation_count(no_q, n, 30)
+    assert c.per_iteration == (4 * k * k + 9 * k + 6) * (n - 1) + 36 * n
+    # the one-off Riccati recursion, (4n^3 + 12n^2 + 5n + 2) per updated sample
+    assert c.offline == (4 * k**3 + 12 * k**2 + 5 * k + 2) * (n - 1)
+    assert c.total == c.offline + 30 * c.per_iteration
+    assert ie.operation_count(no_q, n, 0).total == c.offline
 
 
 def test_iteration_frequency_response_matches_p_type_formula():
@@ -160,4 +167,6 @@ def test_bad_parameters_raise_clear_errors():
     with pytest.raises(ValueError, match=r"f_low_hz must lie in"):
         ie.band_energy_above(np.zeros(10), TS, 2000.0)
     with pytest.raises(ValueError, match=r"n_samples must be > n_d = 1, got 1"):
-        ie.operations_per_iteration(law, 1)
+        ie.operation_count(law, 1, 1)
+    with pytest.raises(ValueError, match=r"iterations must be an integer >= 0, got -1"):
+        ie.operation_count(law, 10, -1)

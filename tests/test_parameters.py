@@ -11,6 +11,7 @@ from pathlib import Path
 import papermill
 import pytest
 
+from wafer_lib.experiments.stage_a import StageARun, StageASettings
 from wafer_lib.models.nominal_a import NominalModelA
 from wafer_lib.notebook import parameters as P
 
@@ -222,8 +223,9 @@ def test_run_script_runs_a_notebook_into_its_own_folder(tmp_path):
         env={**os.environ, "WAFER_PROGRESS": "0"},
     )
     assert res.returncode == 0, res.stderr[-2000:]
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["scan_velocity"] == 0.25 and metrics["seed"] == 3
+    run = StageARun.load(out)  # the chapter's typed record, read back
+    assert run.settings == StageASettings(seed=3, scan_velocity=0.25)
+    assert run.reference.profile.scan_velocity == 0.25
     assert (out / "provenance.json").is_file() and (out / "stage_a.ipynb").is_file()
     assert (out / ".wafer-run").is_file(), "marks the folder as a run's, so a re-run may replace it"
     executed = json.loads((out / "stage_a.ipynb").read_text())
@@ -244,7 +246,7 @@ def test_plain_papermill_with_a_misspelt_name_stops_in_the_check_cell(tmp_path):
     assert info.value.ename == "ParameterError"
     assert "no parameter 'scan_velocty' (did you mean 'scan_velocity'?)" in info.value.evalue
     assert info.value.exec_count == 3  # parameters, injected parameters, then the check
-    assert not (tmp_path / "metrics.json").exists()
+    assert not (tmp_path / f"{StageARun.file_name()}.json").exists()
 
 
 def _run_script_module():

@@ -113,6 +113,13 @@ def test_unstable_loop_is_counted_and_record_stays_finite():
     assert machine.unstable_experiments == 1
 
 
+def test_the_true_parameters_are_private_with_explicit_truth_access():
+    machine = StageB(QUIET)
+    assert not hasattr(machine, "params")  # methods never see the truth
+    assert machine.true_params() is QUIET  # the experiments' oracle access
+    assert machine.Ts == QUIET.Ts
+
+
 def test_run_excited_is_standstill_with_input_force():
     quiet = StageB(QUIET)
     d = np.zeros(300)

@@ -7,9 +7,8 @@ equation or table; nothing is computed from the paper at run time.
 - :data:`PAPER_A` - the plant (Eq 2), the PID (Eq 3), ``Ts``, the scan velocity ``v`` and the
   iteration counts behind Table 1 (section "Comparison of feedforward control methods").
 - :data:`TABLE_1` - Table 1, one :class:`Table1Column` per method (``"ilc"``, ``"ift"``,
-  ``"adaptive"``), with the same keys as :func:`wafer_lib.evaluation.metrics.paper_a_metrics` so a
-  table
-  can put the paper's value beside the computed one; :data:`TABLE_1_ROWS` gives each row's
+  ``"adaptive"``), with the same keys as :func:`wafer_lib.evaluation.metrics.paper_a_metrics`, so a
+  table can put the paper's value beside the computed one; :data:`TABLE_1_ROWS` gives each row's
   number, the paper's label and unit, and the unit of the computed value.
 - :func:`operations_count` - evaluates the metric-8 formulas ``2NL``, ``(20N + 210)L``, ``40N``.
 - :data:`CLAIMS` - the conclusions of the Comparison and Conclusion sections as short
@@ -143,8 +142,7 @@ class Table1Column:
     iterations: int = 1  # iterations behind the column (Comparison section)
 
     def metrics(self) -> dict[str, float]:
-        """Return rows 1-7b as a dict keyed like
-        :func:`wafer_lib.evaluation.metrics.paper_a_metrics`."""
+        """Return rows 1-7b as a dict keyed like ``paper_a_metrics``."""
         skip = {"method", "operations", "iterations"}
         return {f.name: float(getattr(self, f.name)) for f in fields(self) if f.name not in skip}
 

@@ -15,6 +15,10 @@ the ratios are the figures that count on a noisy machine. Results go to
    ``T_uf``, form and factor ``T^T T + w I``, solve), time and peak memory.
 3. Paper B's penalty gradient dg/drho (Eqs 27-28) on the FRF grid: vectorised over
    parameters and lines, against a loop over parameters and a plain loop over both.
+
+The Performance page is one run: :class:`PerformanceSettings` (its sizes), :func:`run` (the
+benchmarks at the page's sizes, a :class:`PerformanceRun`), then the goals judged on the
+measured figures (:func:`goals_table`) and the page's prose numbers (:func:`prose_numbers`).
 """
 
 from __future__ import annotations
@@ -29,19 +33,39 @@ import statistics
 import sys
 import time
 import tracemalloc
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import control as ct
 import numba
 import numpy as np
+import pandas as pd
 import scipy.linalg
 
+from wafer_lib.experiments.records import Record
+from wafer_lib.experiments.settings import Settings, setting
 from wafer_lib.machines.stage_a import StageA, StageAParams
 from wafer_lib.methods import ilc, lifted
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 
-__all__ = ["run_benchmarks", "report", "bench_trial", "bench_ilc", "bench_cift", "main"]
+__all__ = [
+    "run_benchmarks",
+    "report",
+    "bench_trial",
+    "bench_ilc",
+    "bench_cift",
+    "main",
+    "PAGE_SIZES",
+    "PerformanceSettings",
+    "PerformanceRun",
+    "run",
+    "goals",
+    "goals_table",
+    "GOAL_FORMATS",
+    "prose_numbers",
+]
 
 QUIET = dict(noise_std=0.0, disturbance_std=0.0)
 DENSE_MAX_N = 12_000  # dense norm-optimal needs ~32 N^2 bytes: 4.6 GB at 12,000
@@ -516,3 +540,126 @@ def main(argv=None) -> int:
     print(report(out))
     print(f"\nwrote {args.output}")
     return 0
+
+
+# --- the book's Performance page ---------------------------------------------------------------
+
+#: The trial and ILC-update sizes N of the Performance page (up to its ``max_trial_n``).
+PAGE_SIZES = (1_000, 10_000, 100_000)
+
+
+@dataclass(frozen=True)
+class PerformanceSettings(Settings):
+    """The Performance page's sizes (``make bench`` runs the full set through :func:`main`)."""
+
+    seed: int = setting(0, low=0, high=2**32 - 1, why="a NumPy seed")
+    max_trial_n: int = setting(100_000, low=1000, high=1_000_000, why="samples")
+    max_dense_n: int = setting(
+        4000, low=1000, high=12_000, why="samples; the dense solve is O(N^3)"
+    )
+
+
+@dataclass(frozen=True)
+class PerformanceRun(Record):
+    """The Performance page's measured figures: ``bench`` as :func:`run_benchmarks` returns it
+    (rows of every comparison, the ratios, the machine), with the cIFT gradient's quick rows."""
+
+    settings: PerformanceSettings
+    bench: dict[str, Any]
+
+
+def run(settings: PerformanceSettings) -> PerformanceRun:
+    """Run the Performance page's benchmarks (timings vary from run to run and machine to machine).
+
+    The trial and the norm-optimal update at the :data:`PAGE_SIZES` up to ``max_trial_n``,
+    7 repeats, python-control up to N = 10,000, the dense ILC solve up to ``max_dense_n``,
+    and the constrained-IFT penalty gradient (Eqs 27-28) on the quick grid, 3 repeats.
+    ``seed`` is not used: the benchmarks draw no random numbers that matter.
+    """
+    if not isinstance(settings, PerformanceSettings):
+        raise TypeError(f"settings must be PerformanceSettings, got {type(settings).__name__}")
+    sizes = tuple(n for n in PAGE_SIZES if n <= settings.max_trial_n)
+    bench = run_benchmarks(
+        trial_sizes=sizes,
+        ilc_sizes=sizes,
+        repeats=7,
+        control_max_n=10_000,
+        dense_max_n=settings.max_dense_n,
+        cift=False,
+    )
+    bench_cift(3, bench, quick=True)
+    return PerformanceRun(settings=settings, bench=bench)
+
+
+def goals(run: PerformanceRun) -> list[tuple[str, str, bool]]:
+    """The goals set for the fast paths, judged on the measured figures: (goal, measured, met).
+
+    A verdict, not an assertion: timings are not tested. The N = 10^4 trial goals need that
+    size in the run; the update goals are listed for the sizes measured.
+    """
+    bench = run.bench
+    out = []
+    if "trial_speedup_vs_control_10000" in bench:
+        x = bench["trial_speedup_vs_control_10000"]
+        row = bench["trial_rows"][1]
+        floor_x = row["control_s"] / row["floor_s"]
+        out.append(
+            (
+                "trial at N = 10^4 at least 1000x faster than python-control",
+                f"{x:.0f}x (the compiled floor itself is {floor_x:.0f}x)",
+                x >= 1000,
+            )
+        )
+        r = bench["trial_vs_floor_10000"]
+        out.append(
+            (
+                "trial time per sample within 2x of the compiled floor, N = 10^4",
+                f"{r:.2f}x",
+                r <= 2.0,
+            )
+        )
+    for n, limit in ((10_000, 5.0), (100_000, 50.0)):
+        key = f"ilc_update_ms_{n}"
+        if key in bench:
+            out.append(
+                (
+                    f"norm-optimal update at N = {n} under {limit:g} ms",
+                    f"{bench[key]:.2f} ms",
+                    bench[key] < limit,
+                )
+            )
+    agree = [r["relative_difference"] for r in bench["ilc_rows"] if r["relative_difference"]]
+    out.append(
+        (
+            "Riccati update equals the dense solution to 1e-9 relative",
+            f"{max(agree):.1e}",
+            max(agree) < 1e-9,
+        )
+    )
+    return [(goal, measured, bool(met)) for goal, measured, met in out]
+
+
+def _yes_no(met: bool) -> str:
+    return "yes" if met else "no"
+
+
+#: Formats of :func:`goals_table`.
+GOAL_FORMATS = {"met": _yes_no}
+
+
+def goals_table(run: PerformanceRun) -> pd.DataFrame:
+    """:func:`goals` as a table (goal, measured, met), shown with :data:`GOAL_FORMATS`."""
+    return pd.DataFrame(goals(run), columns=["goal", "measured", "met"])
+
+
+def prose_numbers(run: PerformanceRun) -> dict[str, str]:
+    """The page's glued numbers: python-control's cost per sample and the compiled floor's
+    speed-up over it at N = 10^4 (when measured), and the dense update's memory at N = 10^4."""
+    out = {}
+    bench = run.bench
+    if "trial_speedup_vs_control_10000" in bench:
+        row = bench["trial_rows"][1]
+        out["perf_control_us"] = f"{1e6 * row['control_s'] / row['N']:.0f}"
+        out["perf_floor_x"] = f"{row['control_s'] / row['floor_s']:.0f}"
+    out["perf_dense_gb_10000"] = f"{32 * 10_000**2 / 1e9:.1f}"
+    return out

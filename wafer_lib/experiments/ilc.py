@@ -10,8 +10,8 @@ Glue between the machine (:class:`wafer_lib.machines.stage_a.StageA`, seen only 
 * :func:`evaluate_feedforward` runs a feedforward on the evaluation seeds and averages
   paper A's metrics; :func:`feedforward_for_reference` applies a learned feedforward to a new
   reference (it reuses the signal: ILC learns a signal, valid only for its trajectory);
-* :func:`operations_per_iteration` counts the scalar additions and multiplications of one
-  learning update (Table 1, row 8);
+* :func:`operation_count` counts the scalar additions and multiplications of a learning run
+  (Table 1, row 8): per update, the one-off setup, the number of cycles;
 * diagnostics: :func:`iteration_frequency_response` (the stationary :math:`Q(1 - H L)`),
   :func:`lifted_sigma_max` of any linear signal operator, :func:`filtfilt_operator` (scipy's
   ``filtfilt`` with its padding, the non-contractive alternative to the library's Q),
@@ -35,6 +35,7 @@ from wafer_lib import _checks
 from wafer_lib.evaluation.metrics import band_energy
 from wafer_lib.experiments.protocol import evaluation_seeds, mean_metrics, nominal_bandwidth
 from wafer_lib.machines.stage_a import StageA
+from wafer_lib.methods.counting import OperationCount
 from wafer_lib.methods.ilc import (
     DIVERGENCE_FACTOR,
     IlcResult,
@@ -60,8 +61,7 @@ __all__ = [
     "evaluation_trials",
     "evaluate_feedforward",
     "feedforward_for_reference",
-    "operations_per_iteration",
-    "setup_operations",
+    "operation_count",
     "iteration_frequency_response",
     "lifted_sigma_max",
     "filtfilt_operator",
@@ -362,8 +362,10 @@ def feedforward_for_reference(
     return np.concatenate([u, np.full(m - u.size, u[-1])])
 
 
-def operations_per_iteration(law: LearningLaw, n_samples: int) -> int:
-    """Return the scalar additions and multiplications of one learning update (Table 1, row 8).
+def operation_count(law: LearningLaw, n_samples: int, iterations: int) -> OperationCount:
+    """Return the scalar additions and multiplications of ``iterations`` learning cycles.
+
+    Paper A, Table 1, row 8, counted from the code of :mod:`wafer_lib.methods.ilc`.
 
     Parameters
     ----------
@@ -371,12 +373,14 @@ def operations_per_iteration(law: LearningLaw, n_samples: int) -> int:
         The law.
     n_samples : int
         Trial length N, > n_d.
+    iterations : int
+        Learning cycles L, >= 0.
 
     Returns
     -------
-    int
-        Operations of ``law.update`` on one trial, counted from the code with M = N - n_d
-        updated samples and n states of the delay-compensated model:
+    OperationCount
+        ``per_iteration``: one ``law.update`` on one trial, with M = N - n_d updated samples
+        and n states of the delay-compensated model:
 
         * P-type (Eq 12): :math:`\\alpha e` and the addition, :math:`2M`;
         * inverse model: the causal inverse filter (:math:`2n^2 + 3n + 1` per sample), the
@@ -385,8 +389,15 @@ def operations_per_iteration(law: LearningLaw, n_samples: int) -> int:
           (:math:`2n^2 + 3n`) per sample, and the addition: :math:`(4n^2 + 9n + 6) M`;
         * a Q-filter adds two passes of ``sosfilt``: :math:`2 \\cdot 9 \\cdot n_{sos} N`.
 
-        Monitoring (the error norm) and the one-off Riccati recursion of the norm-optimal
-        law (:func:`setup_operations`) are not included.
+        ``offline``: the one-off work before the first update, 0 for P-type and
+        inverse-model laws; for norm-optimal, per step of the backward Riccati recursion of
+        :func:`wafer_lib.methods.ilc.norm_optimal_law`: :math:`P B` (:math:`2n^2`), :math:`G`
+        (:math:`2n + 1`), :math:`a_j` (:math:`2n^2 + 2n`), :math:`K_j` and :math:`1/G`
+        (:math:`n + 1`), :math:`A^T P A` (:math:`4n^3`), the two outer products and sums
+        (:math:`6n^2`) and the symmetrisation (:math:`2n^2`): about
+        :math:`(4n^3 + 12n^2 + 5n + 2) M` (leading terms of each product).
+
+        ``iterations``: L. Monitoring (the error norm) is not counted.
 
     Notes
     -----
@@ -395,13 +406,19 @@ def operations_per_iteration(law: LearningLaw, n_samples: int) -> int:
 
     Examples
     --------
-    >>> operations_per_iteration(ilc_law("p_type", NominalModelA(), 100), 100)
-    198
+    >>> c = operation_count(ilc_law("p_type", NominalModelA(), 100), 100, 9)
+    >>> c.per_iteration, c.offline, c.total
+    (198, 0, 1782)
     """
     n = _checks.positive_int("n_samples", n_samples)
     if n <= law.n_d:
         raise ValueError(f"n_samples must be > n_d = {law.n_d}, got {n_samples!r}")
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
+        raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
+    if iterations < 0:
+        raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
     m_len = n - law.n_d
+    offline = 0
     if isinstance(law, PTypeLaw):
         ops = 2 * m_len
     elif isinstance(law, InverseModelLaw):
@@ -410,44 +427,12 @@ def operations_per_iteration(law: LearningLaw, n_samples: int) -> int:
     elif isinstance(law, NormOptimalLaw):
         k = law.model.n_states
         ops = (4 * k * k + 9 * k + 6) * m_len
+        offline = (4 * k**3 + 12 * k**2 + 5 * k + 2) * m_len
     else:
         raise ValueError(f"law must be a learning law of wafer_lib.methods.ilc, got {law!r}")
     if law.q is not None:
         ops += 2 * SOS_OPERATIONS * law.q.sos.shape[0] * n
-    return int(ops)
-
-
-def setup_operations(law: LearningLaw, n_samples: int) -> int:
-    """Return the one-off operations before the first update (the norm-optimal Riccati sweep).
-
-    Parameters
-    ----------
-    law : PTypeLaw, InverseModelLaw or NormOptimalLaw
-        The law.
-    n_samples : int
-        Trial length N, > n_d.
-
-    Returns
-    -------
-    int
-        0 for P-type and inverse-model laws; for norm-optimal, per step of the backward
-        recursion of :func:`wafer_lib.methods.ilc.norm_optimal_law` (n states):
-        :math:`P B` (:math:`2n^2`), :math:`G` (:math:`2n + 1`), :math:`a_j`
-        (:math:`2n^2 + 2n`), :math:`K_j` and :math:`1/G` (:math:`n + 1`),
-        :math:`A^T P A` (:math:`4n^3`), the two outer products and sums (:math:`6n^2`) and
-        the symmetrisation (:math:`2n^2`): about :math:`(4n^3 + 12n^2 + 5n + 2) M` (leading
-        terms of each product).
-
-    Examples
-    --------
-    >>> setup_operations(ilc_law("p_type", NominalModelA(), 100), 100)
-    0
-    """
-    n = _checks.positive_int("n_samples", n_samples)
-    if not isinstance(law, NormOptimalLaw):
-        return 0
-    k = law.model.n_states
-    return int((4 * k**3 + 12 * k**2 + 5 * k + 2) * (n - law.n_d))
+    return OperationCount(per_iteration=int(ops), offline=int(offline), iterations=int(iterations))
 
 
 def iteration_frequency_response(

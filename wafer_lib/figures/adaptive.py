@@ -1,7 +1,9 @@
 """Figures of the adaptive feedforward chapter (paper A, Eqs 22-26), one function per figure.
 
-Computation lives in :mod:`wafer_lib.methods.adaptive`; these functions take its results and draw
-them, without pyplot (``matplotlib.figure.Figure``).
+Computation lives in :mod:`wafer_lib.methods.adaptive` and the chapter's run in
+:mod:`wafer_lib.experiments.adaptive`; these functions take their results and draw them, without
+pyplot (``matplotlib.figure.Figure``). :func:`chapter_figures` draws every figure of the chapter
+from the fields of one run.
 """
 
 from __future__ import annotations
@@ -14,7 +16,13 @@ from numpy.typing import ArrayLike
 
 from wafer_lib.models.data import Trial
 
-__all__ = ["estimates_figure", "error_figure", "sign_figure", "rho_sweep_figure"]
+__all__ = [
+    "estimates_figure",
+    "error_figure",
+    "sign_figure",
+    "rho_sweep_figure",
+    "chapter_figures",
+]
 
 
 def estimates_figure(
@@ -149,6 +157,58 @@ def rho_sweep_figure(
     a2.set_ylabel("ff energy beyond\nbandwidth (V$^2$ s)")
     a2.set_xlabel(r"$\rho$ of Eq (25) (V$^2$ m/N); small $\rho$ = fast adaptation")
     return fig
+
+
+def chapter_figures(run) -> dict[str, Figure]:
+    """Every figure of the adaptive feedforward chapter, keyed by its glue name.
+
+    Parameters
+    ----------
+    run : AdaptiveFeedforwardRun
+        The chapter's run (:func:`wafer_lib.experiments.adaptive.run`); only its fields are read.
+
+    Returns
+    -------
+    dict of str to Figure
+        ``fig_adaptive_scheme`` (:func:`wafer_lib.figures.diagrams.adaptive_scheme`, Fig 5),
+        ``fig_adaptive_error`` (:func:`error_figure`), ``fig_adaptive_sign``
+        (:func:`sign_figure`), ``fig_adaptive_estimates`` and ``fig_adaptive_estimates_exact``
+        (:func:`estimates_figure`), ``fig_adaptive_rho`` (:func:`rho_sweep_figure`).
+    """
+    from wafer_lib.figures import diagrams
+
+    base, one, printed = run.nominal_trial, run.one_run, run.printed_sign_trial
+    n_theta = len(run.theta_labels)
+    runs = np.asarray(run.theta_learning).shape[0]
+    t_cat = np.concatenate([one.t + j * run.n_samples * run.Ts for j in range(runs)])
+    m_base = run.nominal_run_metrics
+    return {
+        "fig_adaptive_scheme": diagrams.adaptive_scheme(),
+        "fig_adaptive_error": error_figure(
+            {"nominal feedforward": base, "nominal + adaptive (one run)": one}
+        ),
+        "fig_adaptive_sign": sign_figure(
+            {"nominal feedforward": base, "+1 (default)": one, "-1 (Eq 25 as printed)": printed},
+            {"+1 (default)": one.law_record, "-1 (Eq 25 as printed)": printed.law_record},
+        ),
+        "fig_adaptive_estimates": estimates_figure(
+            t_cat,
+            np.asarray(run.theta_learning).reshape(-1, n_theta),
+            run.theta_ideal,
+            run.theta_labels,
+        ),
+        "fig_adaptive_estimates_exact": estimates_figure(
+            run.exact_t, run.exact_theta, run.exact_theta_ideal, run.theta_labels
+        ),
+        "fig_adaptive_rho": rho_sweep_figure(
+            run.rho_sweep,
+            run.rho_rms,
+            run.rho_energy_ff,
+            chosen=run.params.rho,
+            baseline_rms=m_base["rms_error_scan"],
+            baseline_energy=m_base["energy_beyond_bandwidth_ff"],
+        ),
+    }
 
 
 def _tex(name: str) -> str:

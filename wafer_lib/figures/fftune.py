@@ -10,17 +10,20 @@ where it is glued, never a second time at the end of the cell. Fig 4 of paper A
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
+from wafer_lib.figures import diagrams
 from wafer_lib.methods.fftune import GradientCheck, TuningResult
 from wafer_lib.models.data import Trial
 from wafer_lib.models.trajectory import PHASES
 
 __all__ = [
+    "chapter_figures",
     "parameter_convergence_figure",
     "cost_figure",
     "error_before_after_figure",
@@ -30,6 +33,58 @@ __all__ = [
 ]
 
 _PHASE_COLOURS = {"rest": "0.93", "acceleration": "#fde9c9", "scan": "#dcebf7"}
+
+
+def chapter_figures(run: Any) -> dict[str, Figure]:
+    """Every figure of the chapter, ``{glue key: figure}``, drawn from its run's fields.
+
+    Parameters
+    ----------
+    run : wafer_lib.experiments.feedforward_tuning.FeedforwardTuningRun
+        The chapter's run (only its fields are read: ``gradient_checks``, ``results``,
+        ``trials``, ``compensators``, ``truth_labels``, ``kc``, ``paper_iterations``,
+        ``settings.regularization``); nothing is simulated here.
+
+    Returns
+    -------
+    dict of str to Figure
+        Paper A's Fig 4 (:func:`wafer_lib.figures.diagrams.ift_feedforward_scheme`), the
+        gradient check, the cost and parameters per iteration, the error before and after,
+        the ridge and the two readings of Eq (19).
+    """
+    k10 = run.paper_iterations
+    res, tr = run.results, run.trials
+    velocity, current = "velocity reading k_c v (paper)", "current reading (m a + b v)/k"
+    gradients = {
+        "data driven (perturbation trials)": run.gradient_checks["velocity"],
+        "hybrid (nominal H_uf)": run.gradient_checks["model"],
+    }
+    costs = {
+        "data driven, velocity reading (default)": res["velocity"],
+        "data driven, current reading": res["current"],
+        "hybrid gradient, velocity reading": res["model"],
+    }
+    ridge = {
+        f"ridge, lambda = {run.settings.regularization:g}": res["velocity"],
+        "plain Gauss-Newton, lambda = 0": res["no_ridge"],
+    }
+    first = tr["nominal"]
+    return {
+        "fig_fft_scheme": diagrams.ift_feedforward_scheme(),
+        "fig_fft_gradient": gradient_check_figure(gradients),
+        "fig_fft_cost": cost_figure(costs, mark=k10),
+        "fig_fft_params": parameter_convergence_figure(res["velocity"], run.truth_labels, mark=k10),
+        "fig_fft_error": error_before_after_figure(
+            {"nominal feedforward": tr["nominal"], f"tuned, {k10} iterations": tr["paper"]}
+        ),
+        "fig_fft_ridge": regularization_figure(ridge, run.kc),
+        "fig_fft_readings": readings_figure(
+            first.t,
+            first.phase,
+            {velocity: run.compensators["velocity"], current: run.compensators["current"]},
+            {velocity: tr["paper"], current: tr["current_paper"]},
+        ),
+    }
 
 
 def parameter_convergence_figure(

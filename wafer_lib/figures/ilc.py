@@ -6,6 +6,8 @@ trial with the convergence certificates, the iteration's frequency response per 
 spectrum of the learned feedforward near Nyquist. Computation lives in :mod:`wafer_lib.methods.ilc`
 and :mod:`wafer_lib.experiments.ilc`; these functions only draw, and refuse non-finite data
 (a diverged run is plotted up to its last finite trial, never as NaN).
+:func:`chapter_figures` draws every figure of the ILC chapter from the fields of its run
+(:class:`wafer_lib.experiments.ilc_chapter.IlcRun`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ from numpy.typing import ArrayLike
 
 from wafer_lib import _checks
 from wafer_lib.evaluation.metrics import one_sided_spectrum
+from wafer_lib.evaluation.paper_a import TABLE_1
+from wafer_lib.figures import diagrams
+from wafer_lib.figures.stage_a import trial_figure
 
 __all__ = [
     "p_type_frequency_figure",
@@ -25,6 +30,7 @@ __all__ = [
     "iteration_response_figure",
     "feedforward_spectrum_figure",
     "certificate_envelope_figure",
+    "chapter_figures",
 ]
 
 
@@ -265,6 +271,91 @@ def certificate_envelope_figure(
         ax.legend(fontsize=8)
     axes[-1].set_xlabel("iteration k")
     return fig
+
+
+def chapter_figures(run) -> dict[str, Figure]:
+    """Every figure of the ILC chapter, ``{glue key: Figure}``, drawn from its run.
+
+    Parameters
+    ----------
+    run : IlcRun
+        The chapter's run (:func:`wafer_lib.experiments.ilc_chapter.run`); only its fields are
+        read, nothing is simulated.
+
+    Returns
+    -------
+    dict of str to Figure
+        ``fig_ilc_scheme`` (paper A's Fig 3), ``fig_ilc_ptype_freq``, ``fig_ilc_ptype_norms``,
+        ``fig_ilc_cert``, ``fig_ilc_norms``, ``fig_ilc_response``, ``fig_ilc_long``,
+        ``fig_ilc_spectrum`` and ``fig_ilc_trials``.
+    """
+    p, lf, lr = run.p_type, run.lifted, run.learning
+    s, rec = run.settings, run.recommended
+    alpha_high = p.alpha_range[1]
+    certs = lf.certificates
+    c_p, c_no, c_rec = certs["P-type"], certs["norm-optimal"], certs[rec]
+    kk = np.arange(lf.iterations + 1)
+    e_p, e_no = lf.error_norms["P-type"], lf.error_norms["norm-optimal"]
+    e0, dist = e_p[0], lf.du_distance
+    envelopes = [
+        {
+            "P-type": {
+                "simulated": e_p,
+                "rho^k ||e_0||": c_p.rho**kk * e0,
+                "sigma_e^k ||e_0|| (bound)": c_p.sigma_e**kk * e0,
+            },
+            "norm-optimal": {
+                "simulated": e_no,
+                "sigma_e^k ||e_0|| (bound)": c_no.sigma_e**kk * e0,
+            },
+        },
+        {
+            rec: {
+                "simulated": dist,
+                "sigma_u^k ||du_0 - du_inf|| (bound)": c_rec.sigma_u**kk * dist[0],
+            }
+        },
+    ]
+    runs = lr.runs
+    labels = {
+        k: f"{k}: rho {certs[k].rho:.4f}, sigma_u {certs[k].sigma_u:.4f} (nominal)" for k in runs
+    }
+    paper = TABLE_1["ilc"].iterations  # the paper's 9 cycles (Table 1)
+    return {
+        "fig_ilc_scheme": diagrams.ilc_scheme(),
+        "fig_ilc_ptype_freq": p_type_frequency_figure(
+            p.f_hz, p.zh, [p.alpha, 0.1 * alpha_high, 0.9 * alpha_high], n_d=p.n_d
+        ),
+        "fig_ilc_ptype_norms": error_norm_figure(
+            {"P-type": p.run.error_norms},
+            labels={"P-type": f"P-type, alpha = {p.alpha:.2e} (nominal rho = {p.rho:.4f})"},
+            diverged_at={"P-type": p.run.diverged_at},
+        ),
+        "fig_ilc_cert": certificate_envelope_figure(
+            envelopes, [r"$\|e_k\|_2$ (m)", r"$\|\delta u_k - \delta u_\infty\|_2$ (V)"]
+        ),
+        "fig_ilc_norms": error_norm_figure(
+            {k: r.error_norms[: s.iterations + 1] for k, r in runs.items()},
+            labels=labels,
+            diverged_at={k: r.diverged_at for k, r in runs.items()},
+            noise_level=lr.noise_mean,
+            mark_iteration=paper,
+        ),
+        "fig_ilc_response": iteration_response_figure(
+            lr.response_f_hz, lr.response_magnitude, q_cutoff_hz=s.q_cutoff_hz
+        ),
+        "fig_ilc_long": error_norm_figure(
+            {k: r.error_norms for k, r in lr.long_runs.items()},
+            diverged_at={k: r.diverged_at for k, r in lr.long_runs.items()},
+            noise_level=lr.noise_mean,
+        ),
+        "fig_ilc_spectrum": feedforward_spectrum_figure(
+            lr.spectrum_signals, run.Ts, band_low_hz=lr.band_low_hz
+        ),
+        "fig_ilc_trials": trial_figure(
+            {"nominal feedforward": run.trial_nominal, f"ILC, {paper} cycles": run.trial_paper}
+        ),
+    }
 
 
 def _shade_negative(ax, f, re) -> None:

@@ -4,18 +4,24 @@ Computation lives in :mod:`wafer_lib.methods.cift`, :mod:`wafer_lib.models.frf` 
 :mod:`wafer_lib.evaluation.exposure`;
 these functions only draw. Each returns a :class:`matplotlib.figure.Figure` built without
 pyplot (no global figure state). Figs 2 and 4 (block diagram, flowchart) are in
-:mod:`wafer_lib.figures.diagrams`.
+:mod:`wafer_lib.figures.diagrams`. :func:`constrained_ift_figures` draws all of the chapter's
+figures from its run record (the fields of
+:class:`wafer_lib.experiments.constrained_ift.ConstrainedIftRun`; it runs nothing).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from numpy.typing import ArrayLike, NDArray
+
+from wafer_lib.figures import diagrams
+from wafer_lib.models.spec_b import EPSILON_DB
 
 __all__ = [
     "plant_frf_figure",
@@ -26,6 +32,7 @@ __all__ = [
     "sensitivity_comparison_figure",
     "nyquist_figure",
     "time_domain_figure",
+    "constrained_ift_figures",
 ]
 
 _TWO_PI = 2.0 * math.pi
@@ -364,6 +371,74 @@ def time_domain_figure(
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=2)
     return fig
+
+
+def constrained_ift_figures(run: Any) -> dict[str, Figure]:
+    """Figs 2-10 of the constrained-IFT chapter from its run record, by glue key.
+
+    Parameters
+    ----------
+    run : ConstrainedIftRun
+        The record of :func:`wafer_lib.experiments.constrained_ift.run` (read by field name:
+        the measured FRF and true plant, the four tuning runs, the controllers and
+        sensitivities on the FRF grid, Fig 10's evaluation).
+
+    Returns
+    -------
+    dict of str to Figure
+        ``fig_cift_scheme`` and ``fig_cift_flow`` (:mod:`wafer_lib.figures.diagrams`), then
+        Fig 3 (:func:`plant_frf_figure`), 5 (:func:`parameter_convergence_figure`, of the
+        run's own mode), 6 (:func:`controller_bode_figure`), 7 (:func:`sensitivity_figure`),
+        8 (:func:`sensitivity_comparison_figure`), 9 (:func:`nyquist_figure`) and 10
+        (:func:`time_domain_figure`).
+    """
+    f, P = run.frf.f, run.frf.P
+    bound = run.bound_db
+    ic, before_label = run.i_con, "i = 0"
+    con, unc, full = run.constrained_run.result, run.plain_run.result, run.plain_full.result
+    label_full = f"plain IFT, paper's full steps (i = {run.i_full})"
+    label_unc = f"plain IFT, {run.settings.step_rule} (i = {run.i_unc})"
+    S_after = run.S_after
+    compare = sensitivity_comparison_figure(
+        f,
+        {label_full: run.S_full, label_unc: run.S_unc},
+        S_after,
+        bound,
+        EPSILON_DB,
+        g_history={label_full: full.g_db, label_unc: unc.g_db, "constrained IFT": con.g_db},
+        psi_db=run.cift_settings.psi_db,
+    )
+    ex = run.exposure
+    return {
+        "fig_cift_scheme": diagrams.control_scheme_b(),
+        "fig_cift_frf": plant_frf_figure(f, P, run.P_true, anchor_hz=100.0),
+        "fig_cift_flow": diagrams.constrained_ift_flowchart(),
+        "fig_cift_params": parameter_convergence_figure(
+            run.main.result.rho, run.main.result.names, 5
+        ),
+        "fig_cift_controller": controller_bode_figure(
+            f, {before_label: run.C_before, f"i = {ic}": run.C_after}
+        ),
+        "fig_cift_sens": sensitivity_figure(
+            f,
+            {before_label: run.S_before, f"i = {ic} (constrained)": S_after},
+            bound,
+            EPSILON_DB,
+        ),
+        "fig_cift_compare": compare,
+        "fig_cift_nyquist": nyquist_figure(
+            {before_label: P * run.C_before, f"i = {ic}": P * run.C_after}
+        ),
+        "fig_cift_time": time_domain_figure(
+            run.t_window,
+            run.eval_errors,
+            {k: v.ma for k, v in ex.items()},
+            {k: v.msd for k, v in ex.items()},
+            {k: (run.psd_f, c) for k, c in run.psd.items()},
+            acceleration=run.acceleration,
+            scan_window=tuple(run.scan_window),
+        ),
+    }
 
 
 # ----------------------------------------------------------------------------- private

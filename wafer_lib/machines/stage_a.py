@@ -176,8 +176,8 @@ class StageA:
             disturbance (a different seed is a different, independent realisation).
         online_law : OnlineLaw, optional
             A feedforward law the machine's controller runs sample by sample (it sees r, the
-            measured y, u_c and the fixed feedforward; see :mod:`wafer_lib.machines.loop`), e.g.
-            paper
+            measured y, u_c and the fixed feedforward; see :mod:`wafer_lib.machines.loop`),
+            e.g. paper
             A's adaptive feedforward; None: the fixed feedforward only.
 
         Returns

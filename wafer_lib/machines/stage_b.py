@@ -536,8 +536,10 @@ class StageB:
     Parameters
     ----------
     params : StageBParams, optional
-        The true machine; defaults if omitted. Methods must not read it (DESIGN-NOTES: the
-        machine is one world, the methods another); they read only records and the counters.
+        The true machine; defaults if omitted. It is kept private: methods never see it
+        (DESIGN-NOTES: the machine is one world, the methods another; they read only the
+        records). The experiments may read it for oracle comparisons through
+        :meth:`true_params`.
     reference : Trajectory, optional
         The point-to-point move r of every :meth:`run`; :func:`scan_reference` if omitted.
     feedforward : array_like, shape (n,), optional
@@ -556,8 +558,9 @@ class StageB:
         Experiments run so far (both kinds).
     unstable_experiments : int
         Experiments whose TRUE closed loop (plant and controller poles, no minreal) had a
-        pole on or outside the unit circle: the machine's own safety record. A tuning
-        method may read this count (to report it) but never uses the plant to compute it.
+        pole on or outside the unit circle: the machine's own safety record. Tuning methods
+        never read it; the experiments do, around a method's run
+        (:func:`wafer_lib.experiments.safety.counted`).
     tripped_experiments : int
         Experiments stopped by the error guard.
 
@@ -610,15 +613,15 @@ class StageB:
         *,
         error_limit: float = 1e-3,
     ) -> None:
-        self.params = StageBParams() if params is None else params
-        if not isinstance(self.params, StageBParams):
-            raise ValueError(f"params must be a StageBParams, got {self.params!r}")
+        self._params = StageBParams() if params is None else params
+        if not isinstance(self._params, StageBParams):
+            raise ValueError(f"params must be a StageBParams, got {self._params!r}")
         self.reference = scan_reference() if reference is None else reference
         if not isinstance(self.reference, Trajectory):
             raise ValueError(f"reference must be a Trajectory, got {self.reference!r}")
-        if not math.isclose(self.reference.Ts, self.params.Ts):
+        if not math.isclose(self.reference.Ts, self._params.Ts):
             raise ValueError(
-                f"reference.Ts must equal params.Ts = {self.params.Ts}, got {self.reference.Ts!r}"
+                f"reference.Ts must equal params.Ts = {self._params.Ts}, got {self.reference.Ts!r}"
             )
         n = self.reference.n
         uff = mass_feedforward(self.reference) if feedforward is None else feedforward
@@ -630,7 +633,7 @@ class StageB:
         _checks.same_length(reference=self.reference.position, feedforward=self.feedforward)
         _checks.same_length(reference=self.reference.position, window=self.window)
         self.error_limit = _checks.positive("error_limit", error_limit)
-        P = plant_discrete(self.params)
+        P = plant_discrete(self._params)
         self._Ap = np.ascontiguousarray(P.A, dtype=float)
         self._Bp = np.ascontiguousarray(P.B[:, 0], dtype=float)
         self._Cp = np.ascontiguousarray(P.C[0, :], dtype=float)
@@ -644,7 +647,16 @@ class StageB:
     @property
     def Ts(self) -> float:
         """Sampling time T (s)."""
-        return self.params.Ts
+        return self._params.Ts
+
+    def true_params(self) -> StageBParams:
+        """The true machine (plant modes, delay, disturbances): truth access for experiments.
+
+        Only the experiments' side calls this, for oracle comparisons (the true plant drawn
+        beside the measured FRF, the true loop's margins, the pump frequencies the prose
+        names). A tuning method never does: it sees records and the measured FRF only.
+        """
+        return self._params
 
     @property
     def n(self) -> int:
@@ -714,9 +726,9 @@ class StageB:
         )
 
     def _experiment(self, controller, r, w, uff, d, seed, window) -> StageBRecord:
-        cas = _as_cascade(controller, self.params.Ts)
+        cas = _as_cascade(controller, self._params.Ts)
         rng = np.random.default_rng(seed)
-        v = output_disturbance(self.params, r.size, rng)
+        v = output_disturbance(self._params, r.size, rng)
         gain, cb, ca, order = _cascade_arrays(cas)
         e = np.empty(r.size)
         u = np.empty(r.size)
@@ -731,7 +743,7 @@ class StageB:
         if trip >= 0:
             self.tripped_experiments += 1
         return StageBRecord(
-            e=e, u=u, y=y, window=window, Ts=self.params.Ts, tripped=trip >= 0, trip_index=trip
+            e=e, u=u, y=y, window=window, Ts=self._params.Ts, tripped=trip >= 0, trip_index=trip
         )
 
     def _loop_is_stable(self, cas: DeltaCascade) -> bool:

@@ -72,6 +72,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wafer_lib import _checks, progress
+from wafer_lib.methods.counting import OperationCount
 from wafer_lib.models.data import OnlineLaw, Trial, TrialMachine
 from wafer_lib.models.nominal_a import GAIN, MAGNET_PITCH, NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import Trajectory
@@ -86,7 +87,7 @@ __all__ = [
     "run_adaptive_repeated",
     "adaptive_feedforward",
     "operations_per_sample",
-    "operations",
+    "operation_count",
 ]
 
 #: Signals Eq (25) may multiply by: ``"command"`` (u_c + fixed feedforward), ``"feedback"``.
@@ -393,6 +394,8 @@ def adaptive_feedforward(
 def operations_per_sample(harmonics: int = 2) -> int:
     """Return the scalar additions and multiplications of one sample of the law (Table 1 row 8).
 
+    The helper behind :func:`operation_count` (which multiplies it by the run's samples).
+
     Parameters
     ----------
     harmonics : int
@@ -431,16 +434,39 @@ def operations_per_sample(harmonics: int = 2) -> int:
     return 20 * harmonics + 7
 
 
-def operations(n_samples: int, harmonics: int = 2) -> int:
+def operation_count(n_samples: int, harmonics: int = 2) -> OperationCount:
     """Return the operations of one adaptive run of ``n_samples`` samples (Table 1, row 8).
+
+    Parameters
+    ----------
+    n_samples : int
+        N, samples of the run, >= 1.
+    harmonics : int
+        N of Eq (24), >= 1.
+
+    Returns
+    -------
+    OperationCount
+        ``per_iteration`` = ``n_samples * operations_per_sample(harmonics)`` (one run, the
+        law's work every sample), ``offline`` = 0 (nothing is prepared per reference: the law
+        only needs its constants), ``iterations`` = 1 (paper A's adaptive column is one run;
+        a warm-started run costs the same again).
+
+    Notes
+    -----
+    Paper A's Table 1 gives ``40 N`` for the same run
+    (:func:`wafer_lib.evaluation.paper_a.operations_count`).
 
     Examples
     --------
-    >>> operations(1000)
-    47000
+    >>> c = operation_count(1000)
+    >>> c.per_iteration, c.offline, c.iterations, c.total
+    (47000, 0, 1, 47000)
     """
     n = _checks.positive_int("n_samples", n_samples)
-    return n * operations_per_sample(harmonics)
+    return OperationCount(
+        per_iteration=n * operations_per_sample(harmonics), offline=0, iterations=1
+    )
 
 
 @numba.njit(cache=True, fastmath=False)

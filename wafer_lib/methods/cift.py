@@ -104,7 +104,6 @@ __all__ = [
     "g_gradient_loop",
     "reestimated_gradient",
     "penalised_gradient_hessian",
-    "gauss_newton_step",
     "refined_step_size",
     "nyquist_crossings",
     "controller_poles_stable",
@@ -208,8 +207,7 @@ class CIFTResult:
     effective_step_sizes: NDArray[np.float64]  # (I,) gamma x trust-region clip factor (-)
     searches: tuple[CandidateSearch, ...]  # (I,) candidate searches (empty if unconstrained)
     errors: NDArray[np.float64]  # (I + 1, N) experiment I's error in the window at rho_i (m)
-    experiments: int  # machine experiments run
-    unstable_experiments: int  # experiments that ran with an unstable true loop (machine count)
+    experiments: int  # experiments this run asked the machine for (3 per IFT estimate)
     max_g_applied_db: float  # largest predicted g of any controller applied (dB)
     any_predicted_unstable_applied: bool  # an applied controller was predicted unstable
     settings: CIFTSettings = field(default_factory=CIFTSettings)  # the settings used
@@ -470,50 +468,6 @@ def penalised_gradient_hessian(
     return ge + a * phi * g_db * gg, He + a * phi * np.outer(gg, gg)
 
 
-def gauss_newton_step(
-    gradient: ArrayLike,
-    hessian: ArrayLike,
-    rho: ArrayLike,
-    gamma: float = 1.0,
-    max_relative_change: float | None = None,
-) -> NDArray[np.float64]:
-    """Return the step rho_{i+1} - rho_i = -gamma H^{-1} dJ/drho of Eq (7).
-
-    Parameters
-    ----------
-    gradient : array_like, shape (m,)
-    hessian : array_like, shape (m, m)
-    rho : array_like, shape (m,)
-        Current parameters: the solve is done in the relative coordinates rho_j (1 + x_j),
-        which leaves the exact step unchanged and the matrix well scaled.
-    gamma : float
-        Step size in (0, 1].
-    max_relative_change : float, optional
-        Trust region (the safeguard): the full step is scaled so that
-        ``max_j |step_j / rho_j| <= max_relative_change`` before gamma multiplies it.
-
-    Returns
-    -------
-    ndarray, shape (m,)
-
-    Notes
-    -----
-    The full step is :func:`wafer_lib.methods.ift.gauss_newton_step` (one validated implementation,
-    solved in relative coordinates) with gamma = 1; the trust region scales it by the clip
-    factor :math:`c = \\min(1, \\text{max\\_relative\\_change} / \\max_j|\\Delta\\rho_j/\\rho_j|)`,
-    then gamma: the effective step is :math:`\\gamma c`.
-
-    Examples
-    --------
-    >>> gauss_newton_step([2.0, 0.0], np.eye(2), [1.0, 1.0]).tolist()
-    [-2.0, 0.0]
-    >>> gauss_newton_step([2.0, 0.0], np.eye(2), [1.0, 1.0], 0.5, 0.1).tolist()
-    [-0.05, 0.0]
-    """
-    step, _ = _clipped_step(gradient, hessian, rho, gamma, max_relative_change)
-    return step
-
-
 def refined_step_size(gamma: float, g_db: float, settings: CIFTSettings | None = None) -> float:
     """Return the next step size of Remark 6 after a candidate with constraint value g.
 
@@ -685,8 +639,10 @@ def run_constrained_ift(
     Parameters
     ----------
     machine : Experimenter
-        Runs experiments (:class:`wafer_lib.methods.ift.Experimenter`); its counters of experiments
-        and of experiments with an unstable true loop are read for the safety record.
+        Runs experiments (:class:`wafer_lib.methods.ift.Experimenter`). The method reads only
+        the records it returns, never its counters: the machine's own safety record (how many
+        experiments ran with an unstable true loop) is kept on the experiments' side,
+        :func:`wafer_lib.experiments.safety.counted`.
     controller : ControllerParameterization
         The controller family of :mod:`wafer_lib.methods.ift`; its FRF for a rho is the discrete
         controller's (for paper B's notch PID, :func:`notch_pid_frfs`).
@@ -712,7 +668,8 @@ def run_constrained_ift(
     Returns
     -------
     CIFTResult
-        Per iteration cost, g, rho, step sizes; experiment and safety counts.
+        Per iteration cost, g, rho, step sizes; the experiments asked for and the predicted
+        safety figures (largest applied g, any predicted-unstable controller applied).
 
     Raises
     ------
@@ -760,7 +717,7 @@ def run_constrained_ift(
             f"rho0 must be predicted stable with g <= psi_db = {s.psi_db} dB on the FRF, got "
             f"g = {g_start!r} dB, stable = {st_start}"
         )
-    count0 = _machine_counts(machine)
+    n_exp = 0
     rhos, costs, gs, stables, errs, steps, searches = [r0], [], [g_start], [st_start], [], [], []
     eff: list[float] = []
     tr = s.max_relative_change if s.step_rule == "trust_region" else None
@@ -768,6 +725,7 @@ def run_constrained_ift(
     for i in progress.iterate(range(n_iter + 1), "constrained IFT iterations"):
         rho = rhos[-1]
         est = estimate_fn(machine, controller, rho, rng_or_seed=_iteration_seed(seed, i))
+        n_exp += int(est.experiments)
         costs.append(float(est.cost))
         errs.append(np.asarray(est.error, dtype=float))
         if i == n_iter:
@@ -796,7 +754,6 @@ def run_constrained_ift(
         stables.append(st_new)
         steps.append(gam)
         eff.append(e_step)
-    count1 = _machine_counts(machine)
     rho_arr = np.array(rhos[: len(costs)])
     g_arr = np.array(gs[: len(costs)])
     st_arr = np.array(stables[: len(costs)], dtype=bool)
@@ -813,8 +770,7 @@ def run_constrained_ift(
         effective_step_sizes=np.array(eff[: len(costs) - 1], dtype=float),
         searches=tuple(searches),
         errors=np.array([e[:n_err] for e in errs]),
-        experiments=count1[0] - count0[0],
-        unstable_experiments=count1[1] - count0[1],
+        experiments=n_exp,
         max_g_applied_db=float(np.max(g_arr)),
         any_predicted_unstable_applied=bool(not np.all(st_arr)),
         settings=s,
@@ -838,16 +794,19 @@ def _clipped_step(
     gamma: float,
     max_relative_change: float | None,
 ) -> tuple[NDArray[np.float64], float]:
-    """Return (gamma x clip x full Gauss-Newton step, clip factor in (0, 1])."""
+    """Return (gamma x clip x full Gauss-Newton step, clip factor in (0, 1]).
+
+    The full step of Eq (7) is :func:`wafer_lib.methods.ift.gauss_newton_step` with gamma = 1
+    minus rho; the trust region (``max_relative_change``, None for the paper's rule) scales it
+    by :func:`wafer_lib.methods.ift.trust_region_clip`, then gamma: the effective step is
+    ``gamma x clip``.
+    """
     r = _checks.finite_array("rho", rho)
     gam = _checks.in_range("gamma", gamma, 0.0, 1.0, closed=True)
     full = ift.gauss_newton_step(gradient, hessian, r, 1.0) - r
     clip = 1.0
     if max_relative_change is not None:
-        lim = _checks.positive("max_relative_change", max_relative_change)
-        big = float(np.max(np.abs(full) / np.abs(r))) if full.size else 0.0
-        if big > lim:
-            clip = lim / big
+        clip = ift.trust_region_clip(full, r, max_relative_change)
     return gam * clip * full, clip
 
 
@@ -913,9 +872,3 @@ def _names(controller: Any, m: int) -> tuple[str, ...]:
     if m >= 3 and (m - 3) % 2 == 0:
         return rho_names((m - 3) // 2) if m > 3 else ("kp", "wd", "wi")
     return tuple(f"rho{j + 1}" for j in range(m))
-
-
-def _machine_counts(machine: Any) -> tuple[int, int]:
-    n = int(getattr(machine, "experiments", getattr(machine, "n_experiments", 0)))
-    u = int(getattr(machine, "unstable_experiments", getattr(machine, "n_unstable", 0)))
-    return n, u

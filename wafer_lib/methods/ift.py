@@ -77,6 +77,7 @@ __all__ = [
     "experiment_seeds",
     "ift_estimate",
     "gauss_newton_step",
+    "trust_region_clip",
     "run_ift",
 ]
 
@@ -235,8 +236,7 @@ class IFTRun:
     cost: NDArray[np.float64]  # (K + 1,) J at each rho_i from its experiment I (m^2)
     gradients: NDArray[np.float64]  # (K, m) dJ/drho at rho_0 .. rho_{K-1}, Eq 8
     step_sizes: NDArray[np.float64]  # (K,) gamma_i used in Eq 7
-    experiments: int  # machine experiments run in total (3 per iteration + 1 final)
-    unstable_experiments: int  # the machine's own count, -1 if it keeps none
+    experiments: int  # experiments this run asked for (3 per iteration + 1 final)
     stopped: str  # "" or why the run stopped before `iterations`
 
 
@@ -359,7 +359,12 @@ def ift_estimate(
 def gauss_newton_step(
     gradient: ArrayLike, hessian: ArrayLike, rho: ArrayLike, gamma: float = 1.0
 ) -> NDArray[np.float64]:
-    """Return the Gauss-Newton update ``rho - gamma H^-1 dJ/drho`` of Eq (7).
+    """Return the new parameters ``rho - gamma H^-1 dJ/drho`` of Eq (7) (not the step).
+
+    The one Gauss-Newton update of the IFT methods: :func:`run_ift` and
+    :mod:`wafer_lib.methods.cift` both call it. It returns the *new rho*, Eq (7) as printed,
+    :math:`\\rho_{i+1}`; the step is ``gauss_newton_step(...) - rho`` (cift takes the full
+    step with ``gamma = 1`` that way, then scales it by :func:`trust_region_clip` and gamma).
 
     Parameters
     ----------
@@ -373,6 +378,7 @@ def gauss_newton_step(
     Returns
     -------
     ndarray, shape (m,)
+        The new parameters rho_{i+1}.
 
     Notes
     -----
@@ -411,6 +417,43 @@ def gauss_newton_step(
     except np.linalg.LinAlgError:
         ds = np.linalg.lstsq(Hs, gs, rcond=None)[0]
     return r - gam * D * ds
+
+
+def trust_region_clip(step: ArrayLike, rho: ArrayLike, max_relative_change: float) -> float:
+    """Return the trust-region factor ``c`` in (0, 1] that caps a step's relative change.
+
+    The safeguard of both IFT methods (not in the paper): the step ``drho`` is scaled by
+    ``c = min(1, max_relative_change / max_j |drho_j / rho_j|)`` so that no parameter changes
+    by more than ``max_relative_change`` of its value. :func:`run_ift` clips its Eq (7) step
+    with it, :mod:`wafer_lib.methods.cift` the full Gauss-Newton step before gamma multiplies
+    it (the effective step is then ``gamma c``).
+
+    Parameters
+    ----------
+    step : array_like, shape (m,)
+        The step ``rho_{i+1} - rho_i``.
+    rho : array_like, shape (m,)
+        The current parameters (nonzero entries).
+    max_relative_change : float
+        The cap, > 0.
+
+    Returns
+    -------
+    float
+        1.0 if the step is within the cap, else ``max_relative_change / max_j |drho_j/rho_j|``.
+
+    Examples
+    --------
+    >>> trust_region_clip([1.0, -0.5], [2.0, 10.0], 0.1)
+    0.2
+    >>> trust_region_clip([0.01, 0.0], [1.0, 1.0], 0.05)
+    1.0
+    """
+    lim = _checks.positive("max_relative_change", max_relative_change)
+    d = np.asarray(step, dtype=float)
+    r = np.asarray(rho, dtype=float)
+    big = float(np.max(np.abs(d) / np.abs(r))) if d.size else 0.0
+    return lim / big if big > lim else 1.0
 
 
 def run_ift(
@@ -469,7 +512,6 @@ def run_ift(
     rho = _rho_vector(rho0, controller)
     controller.controller(rho)  # a bad rho0 raises here
     master = np.random.default_rng(seed)
-    unstable0 = getattr(machine, "unstable_experiments", None)  # the machine's count so far
     rhos, costs, grads, steps = [rho], [], [], []
     n_exp, stopped = 0, ""
     for _ in progress.iterate(range(its), "IFT iterations"):
@@ -484,9 +526,9 @@ def run_ift(
         for _halving in range(31):
             cand = gauss_newton_step(est.gradient, est.hessian, rho, g_used)
             if max_relative_step is not None:
-                rel = np.max(np.abs(cand - rho) / np.abs(rho))
-                if rel > max_relative_step:
-                    cand = rho + (cand - rho) * (max_relative_step / rel)
+                clip = trust_region_clip(cand - rho, rho, max_relative_step)
+                if clip < 1.0:
+                    cand = rho + (cand - rho) * clip
             try:
                 controller.controller(cand)
             except ValueError:
@@ -514,9 +556,6 @@ def run_ift(
         gradients=np.array(grads).reshape(-1, m),
         step_sizes=np.array(steps, dtype=float),
         experiments=n_exp,
-        unstable_experiments=(
-            -1 if unstable0 is None else int(machine.unstable_experiments) - int(unstable0)
-        ),
         stopped=stopped,
     )
 

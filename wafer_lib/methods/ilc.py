@@ -251,9 +251,9 @@ def stable_alpha_range(system: object, n_d: int | None = None) -> tuple[float, f
         Nominal process sensitivity :math:`H_{u_f}` (Eq 11), discrete-time SISO.
     n_d : int, optional
         Relative degree. It is always computed with
-        :func:`wafer_lib.methods.lifted.relative_degree`;
-        a given n_d is only checked against it (ValueError if it differs), since Eq 12's
-        condition is about the first nonzero Markov parameter and no other.
+        :func:`wafer_lib.methods.lifted.relative_degree`; a given n_d is only checked against it
+        (ValueError if it differs), since Eq 12's condition is about the first nonzero Markov
+        parameter and no other.
 
     Returns
     -------

@@ -49,8 +49,7 @@ class Expectations:
     """Callable check: ``expect(condition, message)``.
 
     ``strict`` (the book's parameter sets, see :func:`wafer_lib.notebook.parameters.book_run`): a
-    false
-    condition raises ``AssertionError(message)``. Otherwise it prints the message, is recorded
+    false condition raises ``AssertionError(message)``. Otherwise it prints the message, is recorded
     in ``failures`` and returns False.
     """
 

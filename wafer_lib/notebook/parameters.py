@@ -24,7 +24,7 @@ the two cannot drift apart.
 ...         print(exc)
 >>> show("stage_a", {"scan_velocty": 0.25})  # doctest: +NORMALIZE_WHITESPACE
 stage_a has no parameter 'scan_velocty' (did you mean 'scan_velocity'?);
-its parameters are seed, output_dir, scan_velocity
+its parameters are seed, scan_velocity, output_dir
 >>> show("ilc", {"iterations": 3})  # doctest: +NORMALIZE_WHITESPACE
 ilc: iterations must be an integer in [9, 1000] (the paper's 9 iterations are the top-level
 result; the converged result comes no earlier), got 3
@@ -37,9 +37,7 @@ import difflib
 from collections.abc import Mapping, MutableMapping
 from typing import Any
 
-from wafer_lib.evaluation.paper_a import TABLE_1
 from wafer_lib.experiments.settings import Param, ParameterError, parameters_of
-from wafer_lib.models.nominal_a import NominalModelA
 
 __all__ = [
     "BOOK_RUNS",
@@ -62,75 +60,31 @@ _NEW_SCAN_VELOCITY = Param(
     "new_scan_velocity", float, 0.25, 0.05, 0.5, why=_VELOCITY_WHY + "; not scan_velocity"
 )
 
-#: The Q-filter's cutoff must stay below Nyquist / 1.6 of paper A's sampled stage, since the ILC
-#: chapter's long runs also try 1.6 times the cutoff.
-_ILC_Q_LIMIT_HZ = 0.5 / NominalModelA().Ts / 1.6
-
-
-def _learning_iterations(method: str, default: int, high: int) -> Param:
-    """``iterations`` of a learning chapter: at least the paper's count for ``method``."""
-    paper = TABLE_1[method].iterations
-    return Param(
-        "iterations",
-        int,
-        default,
-        paper,
-        high,
-        why=f"the paper's {paper} iterations are the top-level result; the converged result "
-        "comes no earlier",
-    )
-
 
 #: Notebooks whose run is a library function with a settings class: ``notebook: (module,
 #: class, extra)``. Their parameters are the settings' fields in order (defaults and ranges
 #: from :func:`wafer_lib.experiments.settings.parameters_of`) followed by the notebook-only
 #: ``extra`` ones (folders), the order of the notebook's parameters cell.
-SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {}
+SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {
+    "adaptive_feedforward": ("wafer_lib.experiments.adaptive", "AdaptiveSettings", (_OUTPUT_DIR,)),
+    "stage_a": ("wafer_lib.experiments.stage_a", "StageASettings", (_OUTPUT_DIR,)),
+    "ilc": ("wafer_lib.experiments.ilc_chapter", "IlcSettings", (_OUTPUT_DIR,)),
+    "constrained_ift": (
+        "wafer_lib.experiments.constrained_ift",
+        "ConstrainedIftSettings",
+        (_OUTPUT_DIR,),
+    ),
+    "performance": ("wafer_lib.experiments.benchmarks", "PerformanceSettings", (_OUTPUT_DIR,)),
+    "ift_feedforward": (
+        "wafer_lib.experiments.feedforward_tuning",
+        "FeedforwardTuningSettings",
+        (_OUTPUT_DIR,),
+    ),
+}
 
 #: For each notebook (file stem) without a settings class, its parameters in the order of its
 #: parameters cell.
 _LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {
-    "stage_a": (_SEED, _OUTPUT_DIR, _SCAN_VELOCITY),
-    "ilc": (
-        _SEED,
-        _OUTPUT_DIR,
-        _SCAN_VELOCITY,
-        _learning_iterations("ilc", 30, 1000),
-        Param(
-            "q_cutoff_hz",
-            float,
-            500.0,
-            0.0,
-            _ILC_Q_LIMIT_HZ,
-            low_open=True,
-            high_open=True,
-            why="Hz; below Nyquist / 1.6, the long runs also try 1.6 times the cutoff",
-        ),
-        Param("weight_du", float, 1e-11, 0.0, 1.0, low_open=True, why="the error's weight is 1"),
-        Param("p_alpha", float, 3e4, 0.0, 1e7, low_open=True, why="the gain alpha of Eq 12"),
-        Param("p_iterations", int, 400, 1, 5000),
-        Param("long_iterations", int, 300, 1, 5000),
-        Param("certificate_samples", int, 200, 20, 3000, why="dense O(N^3) certificates"),
-    ),
-    "ift_feedforward": (
-        _SEED,
-        _OUTPUT_DIR,
-        _SCAN_VELOCITY,
-        _learning_iterations("ift", 20, 500),
-        Param("harmonics", int, 2, 0, 6, why="N of Eq 19"),
-        Param("step_size", float, 0.5, 0.0, 1.0, low_open=True, why="gamma of Eq 21"),
-        Param("regularization", float, 1e-3, 0.0, 1e3, why="relative to the Gauss-Newton diagonal"),
-        _NEW_SCAN_VELOCITY,
-    ),
-    "adaptive_feedforward": (
-        _SEED,
-        _OUTPUT_DIR,
-        _SCAN_VELOCITY,
-        Param("iterations", int, 10, 1, 200),
-        Param("rho", float, 2e-5, 0.0, 1.0, low_open=True, why="V^2 m/N, rho of Eq 25"),
-        Param("lam", float, 300.0, 0.0, 1e4, low_open=True, why="1/s, lambda of Eq 22"),
-        Param("eta", float, 10.0, 0.0, 1e4, why="V s/m"),
-    ),
     "comparison": (
         _SEED,
         _OUTPUT_DIR,
@@ -138,28 +92,6 @@ _LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {
         Param("results_dir", str, None, why="the folder of the three method runs' results"),
         _NEW_SCAN_VELOCITY,
         Param("study_seeds", int, 3, 1, 50),
-    ),
-    "constrained_ift": (
-        _SEED,
-        _OUTPUT_DIR,
-        Param("iterations", int, 6, 6, 50, why="the paper's i = 5 plus one step to judge it"),
-        Param("constrained", bool, True),
-        Param("step_rule", str, "trust_region", choices=("trust_region", "paper")),
-        Param(
-            "slit",
-            float,
-            0.002,
-            0.0,
-            0.02,
-            low_open=True,
-            why="m; the exposure window s / v must fit the 500-sample evaluation record",
-        ),
-    ),
-    "performance": (
-        _SEED,
-        _OUTPUT_DIR,
-        Param("max_trial_n", int, 100_000, 1000, 1_000_000, why="samples"),
-        Param("max_dense_n", int, 4000, 1000, 12_000, why="samples; the dense solve is O(N^3)"),
     ),
 }
 
