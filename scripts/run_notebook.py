@@ -5,9 +5,9 @@ misspelt name or a value out of range fails at once, naming the parameter and wh
 run goes to ``build/runs/<name>/`` (or ``--out``), never to the book's ``build/executed/`` or
 ``build/results/``; an existing folder is replaced only if an earlier run made it (it holds
 ``.wafer-run``) or it is empty. The executed notebook is ``<out>/<name>.ipynb`` and the notebook's
-results (``metrics.json``, ...) land beside it (its ``output_dir`` is the run folder). The
-notebook's progress lines and prints stream to this terminal while it runs, with papermill's cell
-progress bar when the terminal is interactive.
+results (the chapter's ``<chapter>_run.json``, ...) land beside it (its ``output_dir`` is the run
+folder). The notebook's progress lines and prints stream to this terminal while it runs, with
+papermill's cell progress bar when the terminal is interactive.
 
 Usage::
 
@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
-    print(f"run: {executed}; results (metrics.json, ...) in {out}/", file=sys.stderr)
+    print(f"run: {executed}; results (<chapter>_run.json, ...) in {out}/", file=sys.stderr)
     return 0
 
 

@@ -13,7 +13,6 @@ from numpy.testing import assert_allclose, assert_array_equal
 from wafer_lib.evaluation import tables
 from wafer_lib.evaluation.metrics import METRIC_KEYS
 from wafer_lib.experiments import adaptive as ac
-from wafer_lib.experiments.comparison import learned_from_run
 from wafer_lib.experiments.settings import ParameterError
 from wafer_lib.figures.adaptive import chapter_figures
 from wafer_lib.machines.stage_a import StageAParams, comparison_machine, quiet
@@ -215,33 +214,6 @@ def test_adaptive_params_with_tuple_bounds_round_trip():
     v = ac.SignVariant(p, {"rms_error_scan": 1e-7}, np.zeros(5))
     back = ac.SignVariant.from_json(v.to_json())
     assert back.params == p and isinstance(back.params.theta_min, tuple)
-
-
-def test_legacy_results_are_what_the_comparison_reads(cheap, tmp_path):
-    ac.legacy_results(cheap, tmp_path, book_run=False)
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["book_run"] is False and metrics["iterations"] == 1
-    assert metrics["rms_error_scan"] == cheap.table_1["paper"]["rms_error_scan"]
-    assert metrics["converged"]["iterations"] == cheap.settings.iterations
-    assert metrics["operations"] == cheap.operations.per_iteration
-    assert len(metrics["identification"]) == 11
-    with np.load(tmp_path / "signals.npz") as z:
-        assert set(z.files) == {
-            "t",
-            "reference",
-            "u_ff_nominal",
-            "u_ff",
-            "u_ff_converged",
-            "error",
-            "error_converged",
-            "theta",
-            "theta_converged",
-            "theta_learning",
-        }
-        assert_array_equal(z["theta_learning"], cheap.theta_learning)
-    learned = learned_from_run("adaptive", tmp_path, scan_trajectory())
-    assert learned.params.bounds()[0].tolist() == cheap.params.bounds()[0].tolist()
-    assert dataclasses.replace(learned.params, theta_min=-1.0, theta_max=1.0) == cheap.params
 
 
 # ------------------------------------------------------------------- tables, prose, checks

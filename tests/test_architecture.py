@@ -25,7 +25,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "wafer_lib"
 SUBPACKAGES = ("machines", "models", "methods", "experiments", "evaluation", "figures", "notebook")
-HELPERS = ("_checks", "progress")
+HELPERS = ("_checks", "progress", "_lazy")
 
 #: Which subpackages each subpackage may import (besides itself and the helpers).
 ALLOWED = {

@@ -1,69 +1,345 @@
-"""Tests of experiments.comparison: Table 1 layout, the claims check, learning and applying."""
+"""Tests of experiments.comparison: settings, the run on cheap method runs, tables, learning."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
+from matplotlib.figure import Figure
+from numpy.testing import assert_allclose, assert_array_equal
 
+from wafer_lib.evaluation import tables
 from wafer_lib.evaluation.metrics import METRIC_KEYS
-from wafer_lib.evaluation.paper_a import CLAIMS, TABLE_1, table_1_values
+from wafer_lib.evaluation.paper_a import TABLE_1
+from wafer_lib.experiments import adaptive as ac
+from wafer_lib.experiments import claims_a
 from wafer_lib.experiments import comparison as cmp
+from wafer_lib.experiments import feedforward_tuning as fft
+from wafer_lib.experiments import ilc_chapter as ch
+from wafer_lib.experiments.records import RecordError
+from wafer_lib.experiments.settings import ParameterError, parameters_of
+from wafer_lib.figures.comparison import comparison_figures
 from wafer_lib.machines.stage_a import StageA, StageAParams, comparison_machine
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
-from wafer_lib.notebook.results import write_metrics, write_signals
+from wafer_lib.notebook.parameters import NOTEBOOK_PARAMETERS
+
+ROOT = Path(__file__).resolve().parents[1]
+FIELDS = ["seed", "scan_velocity", "new_scan_velocity", "study_seeds"]
 
 
-def _fake_run(scale, ops):
-    top = {k: scale * (i + 1) for i, k in enumerate(METRIC_KEYS)}
-    return {
-        **top,
-        "operations_per_iteration": ops,
-        "operations": 10 * ops,
-        "converged": {k: 2 * v for k, v in top.items()},
+# --------------------------------------------------------------------------------- settings
+def test_settings_are_the_notebooks_parameters_in_order():
+    assert [p.name for p in parameters_of(cmp.ComparisonSettings)] == FIELDS
+    names = [p.name for p in NOTEBOOK_PARAMETERS["comparison"]]
+    assert names == [*FIELDS, "output_dir", "results_dir"]
+    s = cmp.ComparisonSettings()
+    assert s.as_dict() == {
+        "seed": 0,
+        "scan_velocity": 0.1875,
+        "new_scan_velocity": 0.25,
+        "study_seeds": 3,
     }
 
 
-def test_method_values_picks_stage_and_operations_per_iteration():
-    runs = {"ilc": _fake_run(1.0, 5), "ift": _fake_run(2.0, 7), "adaptive": _fake_run(3.0, 9)}
-    paper = cmp.method_values(runs, "paper")
-    conv = cmp.method_values(runs, "converged")
-    assert paper["ift"]["peak_error_scan"] == 2.0
-    assert conv["ift"]["peak_error_scan"] == 4.0
-    assert paper["adaptive"]["operations"] == 9.0  # per iteration, not the total
-    assert paper["ilc"]["rms_error_scan_std"] == 0.0
+@pytest.mark.parametrize(
+    "name, bad",
+    [("seed", -1), ("seed", 2**32), ("seed", 1.5), ("scan_velocity", 0.04),
+     ("scan_velocity", 0.51), ("scan_velocity", "fast"), ("new_scan_velocity", 0.0),
+     ("new_scan_velocity", 0.6), ("study_seeds", 0), ("study_seeds", 51), ("study_seeds", True)],
+)  # fmt: skip
+def test_settings_refuse_a_bad_value_by_name(name, bad):
+    with pytest.raises(ParameterError, match=f"^{name} must be"):
+        cmp.ComparisonSettings(**{name: bad})
+
+
+def test_settings_accept_both_ends_of_every_range():
+    for p in parameters_of(cmp.ComparisonSettings):
+        for end in (p.low, p.high):
+            other = {}
+            if p.name == "scan_velocity":
+                other = {"new_scan_velocity": 0.3}  # never equal to the scan velocity
+            s = cmp.ComparisonSettings(**{p.name: end}, **other)
+            assert getattr(s, p.name) == end and type(getattr(s, p.name)) is p.kind
+    assert cmp.ComparisonSettings(scan_velocity=0.25, new_scan_velocity=0.1875)
+
+
+def test_settings_refuse_the_same_velocity_twice():
+    with pytest.raises(ParameterError, match="^new_scan_velocity must differ from scan_velocity"):
+        cmp.ComparisonSettings(new_scan_velocity=0.1875)
+    with pytest.raises(ParameterError, match="new_scan_velocity"):
+        cmp.ComparisonSettings(scan_velocity=0.25)  # the default new velocity
+
+
+# -------------------------------------------------------------- the run on cheap method runs
+#: The chapters' cheapest settings (as their own tests use them), seed and velocity of the book.
+CHEAP_ILC = ch.IlcSettings(iterations=9, p_iterations=5, long_iterations=3, certificate_samples=40)
+CHEAP_IFT = fft.FeedforwardTuningSettings(iterations=10, harmonics=1)
+CHEAP_ADAPTIVE = ac.AdaptiveSettings(iterations=1)
+
+
+@pytest.fixture(scope="module")
+def records():
+    """The three method chapters' own runs at cheap settings (about 5 s)."""
+    return {
+        "ilc": ch.run(CHEAP_ILC),
+        "ift": fft.run(CHEAP_IFT),
+        "adaptive": ac.run(CHEAP_ADAPTIVE),
+    }
+
+
+@pytest.fixture(scope="module")
+def results_dir(records, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("results")
+    for m, rec in records.items():
+        rec.save(folder / cmp.METHOD_RUNS[m])
+    return folder
+
+
+@pytest.fixture(scope="module")
+def run(results_dir):
+    """The comparison of the cheap runs, one evaluation seed per study point (about 3 s)."""
+    return cmp.run(cmp.ComparisonSettings(study_seeds=1), results_dir)
+
+
+def _copy(results_dir, tmp_path) -> Path:
+    out = tmp_path / "results"
+    shutil.copytree(results_dir, out)
+    return out
+
+
+def test_run_reads_the_method_records_by_their_fields(run, records):
+    assert run.ilc_settings == CHEAP_ILC and run.ift_settings == CHEAP_IFT
+    assert run.adaptive_settings == CHEAP_ADAPTIVE
+    assert run.inputs_are_book_runs is False  # cheap runs are not the book's
+    for stage, values in (("paper", run.paper_stage), ("converged", run.converged)):
+        for m, rec in records.items():
+            for key in METRIC_KEYS:
+                assert values[m][key] == rec.table_1[stage][key]
+                assert values[m][f"{key}_std"] == rec.table_1[stage][f"{key}_std"]
+    ops = {m: run.paper_stage[m]["operations"] for m in records}
+    assert ops == {
+        "ilc": records["ilc"].operations["paper"].per_iteration,
+        "ift": records["ift"].operations["paper"].per_iteration,
+        "adaptive": records["adaptive"].operations.per_iteration,
+    }
+    assert all(run.converged[m]["operations"] == ops[m] for m in ops)
+    assert run.converged_iterations == {"ilc": 9, "ift": 10, "adaptive": 1}
+    nominal = records["adaptive"].nominal_metrics["rms_error_scan"]
+    assert run.adaptive_nominal_rms_scan == nominal
+    assert run.n_evaluation == records["ilc"].table_1["paper"]["evaluation_trials"] == 5
+
+
+def test_the_evaluation_trials_are_the_chapters_own(run, records):
+    # The learned feedforwards, rebuilt from the records, run exactly as each chapter ran them.
+    assert list(run.trials) == ["nominal", "ilc", "ift", "adaptive"]
+    assert_array_equal(run.trials["ilc"].error, records["ilc"].trial_paper.error)
+    assert_array_equal(run.trials["nominal"].error, records["ilc"].trial_nominal.error)
+    assert_array_equal(run.trials["ift"].error, records["ift"].trials["paper"].error)
+    assert_array_equal(run.trials["adaptive"].error, records["adaptive"].evaluation_trial.error)
+
+
+def test_run_round_trips_and_holds_every_study(run, tmp_path):
+    run.save(tmp_path)
+    back = cmp.ComparisonRun.load(tmp_path)
+    assert back.paper_stage == run.paper_stage and back.verdicts == run.verdicts
+    assert back.settings == run.settings and back.machine == run.machine
+    assert_array_equal(back.trials["adaptive"].law_record, run.trials["adaptive"].law_record)
+    assert back.model_error_study == run.model_error_study
+    assert run.model_error_study.x == cmp.MODEL_ERROR_SCALES
+    assert run.delay_study.x == cmp.DELAYS and run.noise_study.x == cmp.NOISE_SCALES
+    for name in cmp.STUDIES:
+        study = getattr(run, name)
+        assert list(study.rms_error_scan) == ["ilc", "ift", "adaptive"]
+        assert all(len(v) == len(study.x) and min(v) > 0 for v in study.rms_error_scan.values())
+    # the comparison machine is scale 1, delay 1 and noise 1 of the studies: the same machine
+    # and seeds, so the same numbers in all three
+    at_one = [
+        getattr(run, n).rms_error_scan["ift"][getattr(run, n).x.index(1)] for n in cmp.STUDIES
+    ]
+    assert at_one[0] == at_one[1] == at_one[2]
+    assert len(run.verdicts) == 18 and {v.id for v in run.verdicts} == set(claims_a.BOOK_VERDICTS)
+
+
+def test_a_missing_or_corrupt_method_record_is_named(results_dir, tmp_path):
+    with pytest.raises(RecordError, match=r"ilc/ilc_run\.json: no such file"):
+        cmp.run(cmp.ComparisonSettings(), tmp_path)
+    folder = _copy(results_dir, tmp_path)
+    (folder / "adaptive_feedforward" / "adaptive_feedforward_run.json").write_text('{"__type')
+    with pytest.raises(RecordError, match=r"adaptive_feedforward_run\.json: corrupt"):
+        cmp.run(cmp.ComparisonSettings(), folder)
+    (folder / "ilc" / "ilc_run.npz").write_bytes(b"not a zip file")
+    with pytest.raises(RecordError, match=r"ilc_run\.npz: corrupt array file"):
+        cmp.load_method_runs(folder)
+
+
+def test_a_method_run_at_another_seed_or_velocity_is_refused(results_dir, records, tmp_path):
+    folder = _copy(results_dir, tmp_path)
+    other = dataclasses.replace(records["ift"], settings=CHEAP_IFT.replace(seed=1))
+    other.save(folder / "ift_feedforward")
+    with pytest.raises(ValueError, match="ift ran with seed 1, not 0"):
+        cmp.run(cmp.ComparisonSettings(), folder)
+    with pytest.raises(ValueError, match="ilc ran with scan_velocity 0.1875, not 0.2"):
+        cmp.run(cmp.ComparisonSettings(scan_velocity=0.2), results_dir)
+    with pytest.raises(TypeError, match="ComparisonSettings"):
+        cmp.run({"seed": 0}, results_dir)
+
+
+def test_book_runs_are_recognised_from_the_stored_settings(records):
+    assert not cmp.inputs_are_book_runs(records)
+    books = {
+        "ilc": dataclasses.replace(records["ilc"], settings=ch.IlcSettings()),
+        "ift": dataclasses.replace(records["ift"], settings=fft.FeedforwardTuningSettings()),
+        "adaptive": dataclasses.replace(records["adaptive"], settings=ac.AdaptiveSettings()),
+    }
+    assert cmp.inputs_are_book_runs(books)
+    books["adaptive"] = records["adaptive"]
+    assert not cmp.inputs_are_book_runs(books)
+
+
+# ------------------------------------------------------------------------------------ tables
+def test_table_1_puts_the_papers_values_in_their_own_columns(run):
+    for stage, values in (("paper", run.paper_stage), ("converged", run.converged)):
+        df, formats = cmp.table_1(run, stage)
+        assert list(df.columns) == ["row", "metric", "unit", "ILC", "ILC (paper)", "IFT",
+                                    "IFT (paper)", "Adaptive", "Adaptive (paper)"]  # fmt: skip
+        assert len(df) == len(METRIC_KEYS) + 1 and formats == {}
+        first = df.iloc[0]
+        v = values["ilc"]["peak_error_scan"]
+        s = values["ilc"]["peak_error_scan_std"]
+        assert first["ILC"] == f"{v:.3e} ± {s:.1e}".replace("-", "\u2212")
+        assert first["ILC (paper)"] == "1.83e\u221207" and first["unit"] == "m"
+        last = df.iloc[-1]
+        assert last["row"] == "8" and last["IFT (paper)"] == "(20N + 210)L"
+        assert last["Adaptive"] == f"{values['adaptive']['operations']:.3g}"
+        text = tables.markdown(df, formats)
+        assert "e-" not in text and "\u2212" in text  # true minus signs only
     with pytest.raises(ValueError, match="stage must be one of"):
-        cmp.method_values(runs, "final")
+        cmp.table_1(run, "final")
 
 
-def test_every_rank_claim_holds_on_the_papers_own_table():
-    # Independent reference: paper A's Table 1 itself (row 8 per iteration, N = 1000); the
-    # claims were transcribed from the text that reads these numbers.
-    values = table_1_values(1000, per_iteration=True)
-    results = cmp.rank_claims(values)
-    assert len(results) == sum(c.direction is not None for c in CLAIMS)
-    assert all(r.reproduced for r in results), [r.id for r in results if not r.reproduced]
-    # and a claim fails when its method loses on one row
-    worse = {m: dict(v) for m, v in values.items()}
-    worse["ilc"]["peak_error_acceleration"] = 1.0
-    verdict = {r.id: r.reproduced for r in cmp.rank_claims(worse)}
-    assert verdict["ilc_best_peak_errors"] is False
+def test_the_other_tables_render_every_value(run):
+    df, f = cmp.transform_table(run)
+    assert list(df["method"]) == ["ILC", "IFT", "Adaptive"] and len(f) == 5
+    assert df["row 5, every bin"].tolist() == [
+        run.transform[m]["row5_every_bin"] for m in run.transform
+    ]
+    df, f = cmp.transfer_table(run)
+    text = tables.markdown(df, f)
+    assert "scan RMS at v = 0.25 m/s (m)" in df.columns and len(df) == 4
+    assert re.search(r"\| nominal feedforward \| -  +\| \d\.\d{3}e-\d\d", text), text
+    for name, title in cmp.STUDIES.items():
+        df, f = cmp.study_table(run, name)
+        study = getattr(run, name)
+        assert list(f) == [f"{title} {x:g}" for x in study.x]
+        assert df.iloc[1, 1:].tolist() == study.rms_error_scan["ift"]
+        assert "nan" not in tables.markdown(df, f)
+    assert "delay_study" in cmp.STUDIES
+    with pytest.raises(ValueError, match="study must be one of"):
+        cmp.study_table(run, "speed_study")
+    df, f = cmp.claims_table(run)
+    assert len(df) == 18 and set(df["verdict"]) <= {"reproduced", "not reproduced"}
+    assert df["note"].str.len().min() > 20
 
 
-def test_table_markdown_quotes_the_paper_beside_the_values():
-    values = table_1_values(1000)
-    text = cmp.table_1_markdown(values)
-    assert "2NL" in text and "(20N + 210)L" in text and "40N" in text
-    quoted = f"{TABLE_1['ilc'].peak_error_scan:.3g}".replace("-", "\u2212")  # a true minus
-    assert f"(paper: {quoted})" in text and "e-" not in text
-    assert len(text.splitlines()) == 2 + len(METRIC_KEYS) + 1
-    assert all(line.count("|") == 7 for line in text.splitlines()), "six columns"
+def _glue_keys() -> tuple[set[str], set[str], set[str]]:
+    nb = json.loads((ROOT / "notebooks" / "comparison.ipynb").read_text())
+    text = "".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown")
+    book = "".join(p.read_text() for p in (ROOT / "book").glob("*.md"))
+    return (
+        set(re.findall(r"\{glue:text\}`([^`:]+)`", text)),
+        set(re.findall(r"comparison\.ipynb::(\w+)", book)),
+        set(re.findall(r"```\{glue:figure\} (\S+)", text)),
+    )
 
 
-def test_load_runs_names_a_missing_run(tmp_path):
-    with pytest.raises(FileNotFoundError, match="'ilc'"):
-        cmp.load_runs(tmp_path)
+def test_prose_numbers_and_figures_cover_every_glue_key(run):
+    prose = cmp.prose_numbers(run)
+    text_keys, book_keys, figure_keys = _glue_keys()
+    assert text_keys | book_keys <= set(prose) and len(prose) == 20
+    assert {"cmp_claims_yes", "cmp_claims_all", "cmp_settling_max"} <= book_keys
+    assert all(isinstance(v, str) and v for v in prose.values())
+    assert prose["cmp_dmass"] == "+5.7" and prose["cmp_delay"] == "1"
+    assert prose["cmp_conv_ilc"] == "9" and prose["cmp_claims_all"] == "18"
+    assert prose["cmp_claims_yes"] == str(sum(v.holds for v in run.verdicts))
+    assert prose["cmp_row6b_paper_spread"] == "16.19"  # the paper's 1.03e4 / 636
+    figures = comparison_figures(run)
+    assert set(figures) == figure_keys and all(isinstance(f, Figure) for f in figures.values())
 
 
+def test_checks_hold_and_can_fail(run):
+    c = cmp.checks(run)
+    assert len(c) == 3 and all(isinstance(v, bool) for v in c.values())
+    assert c["every-bin row 5 should exceed the band's"]
+    assert c["the raw DFT no longer dominates row 6b"]
+    transform = {m: {**v, "row6b_raw": v["row6b_endpoints"]} for m, v in run.transform.items()}
+    assert not cmp.checks(dataclasses.replace(run, transform=transform))[
+        "the raw DFT no longer dominates row 6b"
+    ]
+    # the pinned verdicts: the cheap runs' verdicts differ or agree, the message says which
+    (text,) = [t for t in c if t.startswith("claim verdicts changed")]
+    changed = claims_a.verdict_changes(run.verdicts)
+    assert text == f"claim verdicts changed: {changed}" and c[text] is (not changed)
+    flipped = {**run.new_trajectory_nominal, "rms_error_scan": 0.0}  # IFT not reusable now
+    c2 = cmp.checks(dataclasses.replace(run, new_trajectory_nominal=flipped))
+    (text2,) = [t for t in c2 if t.startswith("claim verdicts changed")]
+    assert "'A.ift_feedforward_reusable': False" in text2 and not c2[text2]
+
+
+# ---------------------------------------------------------------- learned feedforward, learn
+def test_learned_feedforward_from_each_record(records):
+    ref = scan_trajectory(ScanProfile(scan_velocity=0.1875))
+    ilc = cmp.LearnedFeedforward.from_run(records["ilc"], ref)
+    assert ilc.method == "ilc" and ilc.iterations == TABLE_1["ilc"].iterations
+    assert_array_equal(ilc.u_ff, records["ilc"].u_ff_paper)
+    ift = cmp.LearnedFeedforward.from_run(records["ift"], ref)
+    assert ift.method == "ift" and ift.iterations == 10 and ift.structure.harmonics == 1
+    assert_array_equal(ift.theta, records["ift"].theta)
+    ada = cmp.LearnedFeedforward.from_run(records["adaptive"], ref)
+    assert ada.method == "adaptive" and ada.params == records["adaptive"].params
+    with pytest.raises(ValueError, match="same length"):
+        cmp.LearnedFeedforward.from_run(
+            records["ilc"], scan_trajectory(ScanProfile(scan_duration=0.08))
+        )
+    with pytest.raises(TypeError, match="record must be an IlcRun"):
+        cmp.LearnedFeedforward.from_run(cmp.ComparisonSettings(), ref)
+
+
+def test_learn_repeats_the_chapters_structure_and_law(records):
+    short = scan_trajectory(ScanProfile(scan_duration=0.08))
+    machine = StageA(StageAParams(noise_std=0.0, disturbance_std=0.0))
+    ift = cmp.learn("ift", machine, short, records["ift"].settings, iterations=2)
+    assert ift.structure == records["ift"].structure and ift.iterations == 2
+    assert ift.theta.size == ift.structure.n_parameters
+    ada = cmp.learn("adaptive", machine, short, records["adaptive"].settings)
+    assert ada.params == records["adaptive"].params and ada.iterations == 0
+    assert cmp.learn("ift", machine, short, iterations=1).structure.harmonics == 2  # defaults
+    with pytest.raises(ValueError, match="method must be one of"):
+        cmp.learn("mpc", machine, short)
+    with pytest.raises(ValueError, match="iterations must be an integer >= 1, got 0"):
+        cmp.learn("ilc", machine, short, iterations=0)
+    with pytest.raises(TypeError, match="settings of 'ilc' must be IlcSettings"):
+        cmp.learn("ilc", machine, short, records["ift"].settings)
+
+
+def test_learned_ilc_beats_the_nominal_feedforward_on_an_exact_machine():
+    short = scan_trajectory(ScanProfile(scan_duration=0.08))
+    machine = StageA(StageAParams(noise_std=0.0, disturbance_std=0.0))
+    learned = cmp.learn("ilc", machine, short, iterations=2)
+    assert learned.iterations == 2 and learned.u_ff.size == short.n
+    a = cmp.method_trial(learned, machine, short)
+    nominal = machine.run(short, nominal_feedforward(NominalModelA(), short))
+    assert np.abs(a.error).max() < 0.5 * np.abs(nominal.error).max()
+    ev = cmp.evaluate_learned(learned, machine, short, [0, 1])
+    assert ev["evaluation_trials"] == 2 and ev["rms_error_scan_std"] == 0.0  # no noise
+
+
+# ------------------------------------------------------------------------------------ studies
 def test_scaled_model_error_interpolates_and_checks_scale():
     nom = NominalModelA()
     base = comparison_machine()
@@ -78,37 +354,17 @@ def test_scaled_model_error_interpolates_and_checks_scale():
         cmp.scaled_model_error(base, -1.0, nom)
 
 
-@pytest.fixture(scope="module")
-def short():
-    return scan_trajectory(ScanProfile(scan_duration=0.08))
-
-
-def test_learned_ilc_from_run_files_reproduces_its_trial(tmp_path, short):
-    machine = StageA(StageAParams(noise_std=0.0, disturbance_std=0.0))
-    learned = cmp.learn("ilc", machine, short, iterations=2)
-    run = tmp_path / "ilc"
-    write_metrics(run, {"iterations": 2})
-    write_signals(run, "signals", {"u_ff": learned.u_ff})
-    again = cmp.learned_from_run("ilc", run, short)
-    a = cmp.method_trial(learned, machine, short)
-    b = cmp.method_trial(again, machine, short)
-    assert_allclose(a.error, b.error, atol=0.0)
-    # two ILC cycles on a quiet, exact machine beat the nominal feedforward
-    nominal = machine.run(short, nominal_feedforward(NominalModelA(), short))
-    assert np.abs(a.error).max() < 0.5 * np.abs(nominal.error).max()
-
-
-def test_learn_uses_the_runs_settings(short):
-    machine = StageA(StageAParams(noise_std=0.0, disturbance_std=0.0))
-    run = {
-        "iterations": 2,
-        "structure": {"harmonics": 1, "pitch": 0.024, "reading": "velocity", "kc": None},
-        "settings": {"step_size": 0.5, "regularization": 1e-3},
-    }
-    learned = cmp.learn("ift", machine, short, run=run)
-    assert learned.iterations == 2 and learned.structure.harmonics == 1
-    assert learned.theta.size == learned.structure.n_parameters
-    with pytest.raises(ValueError, match="method must be one of"):
-        cmp.learn("mpc", machine, short)
-    with pytest.raises(ValueError, match="iterations must be an integer >= 1, got 0"):
-        cmp.learn("ilc", machine, short, iterations=0)
+def test_study_designs_vary_one_thing_each():
+    truth, model = comparison_machine(), NominalModelA()
+    designs = cmp.study_designs(truth, model)
+    assert list(designs) == list(cmp.STUDIES)
+    levels, machines = designs["delay_study"]
+    assert levels == (0, 1, 2) and [p.delay_samples for p in machines] == [0, 1, 2]
+    assert machines[1] == truth
+    levels, machines = designs["noise_study"]
+    assert [p.noise_std / truth.noise_std for p in machines] == list(levels)
+    assert all(p.mass == truth.mass for p in machines)
+    levels, machines = designs["model_error_study"]
+    assert machines[0].mass == model.mass and machines[1].gain == pytest.approx(truth.gain)
+    with pytest.raises(ValueError, match="levels and machines must pair up"):
+        cmp.learning_study((0.0,), [], {}, scan_trajectory(), model=model, seed=0, seeds=[0])

@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 
-import numpy as np
 import pytest
 from matplotlib.figure import Figure
 from numpy.testing import assert_array_equal
 
 from wafer_lib.evaluation import tables
 from wafer_lib.evaluation.metrics import METRIC_KEYS
-from wafer_lib.experiments import comparison
 from wafer_lib.experiments import feedforward_tuning as fft
 from wafer_lib.experiments.settings import ParameterError, parameters_of
 from wafer_lib.figures import fftune as plots
-from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
 from wafer_lib.notebook import chapter
 from wafer_lib.notebook.parameters import NOTEBOOK_PARAMETERS
 
@@ -105,8 +101,9 @@ def test_run_refuses_other_settings():
 
 # ------------------------------------------------------------------------------------ run
 def test_run_round_trips_through_save_and_load(cheap, tmp_path):
-    path = chapter.save(cheap, tmp_path)
-    assert path.name == "feedforward_tuning_run.json" and (tmp_path / "provenance.json").is_file()
+    chapter.save(cheap, tmp_path)
+    assert (tmp_path / "feedforward_tuning_run.json").is_file()
+    assert (tmp_path / "provenance.json").is_file()
     back = fft.FeedforwardTuningRun.load(tmp_path)
     assert back.to_json() == cheap.to_json()
     assert back.settings == cheap.settings and back.structure == cheap.structure
@@ -178,22 +175,3 @@ def test_the_books_run_holds_its_claims_and_numbers(book):
     assert prose["fft_cost_ratio"] == "23" and prose["fft_experiments_10"] == "91"
     assert prose["fft_grad_err"] == "7.5e-07" and prose["fft_ops_ratio"] == "6.9"
     assert prose["fft_wander_plain"] == "14.06" and prose["fft_wander_ridge"] == "0.020"
-
-
-def test_legacy_results_are_what_the_comparison_reads(book, tmp_path):
-    fft.legacy_results(book, tmp_path, book_run=False)
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["iterations"] == 10 and metrics["converged"]["iterations"] == 20
-    assert metrics["structure"]["kc"] == book.kc and metrics["settings"]["iterations"] == 20
-    assert metrics["peak_error_scan"] == book.table_1["paper"]["peak_error_scan"]
-    assert metrics["operations_per_iteration"] == book.operations["paper"].per_iteration
-    assert metrics["book_run"] is False
-    reference = scan_trajectory(ScanProfile(scan_velocity=book.settings.scan_velocity))
-    learned = comparison.learned_from_run("ift", tmp_path, reference)
-    assert_array_equal(learned.theta, book.theta)
-    assert learned.structure == dataclasses.replace(book.structure, kc=book.kc)
-    with np.load(tmp_path / "signals.npz") as z:
-        assert_array_equal(z["error_tuned"], book.trials["paper"].error)
-        assert list(z["parameter_names"]) == list(book.names)
-    with pytest.raises(ValueError, match="book_run"):
-        fft.legacy_results(book, tmp_path, book_run=1)

@@ -176,8 +176,8 @@ def test_save_writes_the_run_and_its_provenance(tmp_path):
     import json
 
     v = _claim().judge(0.5)
-    path = chapter.save(v, tmp_path / "out")
-    assert path.name == "verdict.json" and C.Verdict.load(tmp_path / "out") == v
+    chapter.save(v, tmp_path / "out")
+    assert (tmp_path / "out" / "verdict.json").is_file() and C.Verdict.load(tmp_path / "out") == v
     prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
     assert "python" in json.dumps(prov).lower()
     with pytest.raises(TypeError, match="Record"):

@@ -14,7 +14,6 @@ from numpy.testing import assert_array_equal
 
 from wafer_lib.evaluation import tables
 from wafer_lib.evaluation.metrics import METRIC_KEYS
-from wafer_lib.experiments import comparison
 from wafer_lib.experiments import ilc as ie
 from wafer_lib.experiments import ilc_chapter as ch
 from wafer_lib.experiments.settings import ParameterError, parameters_of
@@ -217,29 +216,3 @@ def test_summary_prints_the_chapters_lines(run):
     assert "(N = 40)" in ch.summary(run, "lifted")
     with pytest.raises(ValueError, match="topic must be one of trial, "):
         ch.summary(run, "everything")
-
-
-# ---------------------------------------------------------------------- results on disk
-def test_legacy_results_are_what_the_comparison_reads(run, tmp_path):
-    ch.legacy_results(run, tmp_path, book_run=False)
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
-    top = {*METRIC_KEYS, *(f"{k}_std" for k in METRIC_KEYS), "operations", "iterations"}
-    top |= {"method", "law", "weight_du", "q_cutoff_hz", "seed", "scan_velocity", "n_samples"}
-    top |= {"Ts", "bandwidth", "evaluation_seeds", "converged", "error_norm_per_iteration"}
-    top |= {"operations_per_iteration", "operations_setup", "operations_paper_formula"}
-    top |= {"nominal_feedforward", "p_type", "certificates", "certificate_check_nominal"}
-    top |= {"q_filter_sigma_max", "filtfilt_sigma_max", "noise_error_norm"}
-    top |= {"near_nyquist_energy", "transfer", "book_run"}
-    assert set(metrics) == top and metrics["book_run"] is False
-    assert metrics["iterations"] == 9 and metrics["operations"] == run.operations["paper"].total
-    assert metrics["converged"]["peak_error_scan"] == run.table_1["converged"]["peak_error_scan"]
-    assert set(metrics["filtfilt_sigma_max"]) == {"odd", "even", "constant", "None"}
-    with np.load(tmp_path / "signals.npz") as z:
-        assert set(z.files) == set(ch.legacy_signals(run))
-        assert z["phase"].dtype.kind == "U"
-    reference = scan_trajectory(run.profile)
-    learned = comparison.learned_from_run("ilc", tmp_path, reference)
-    assert_array_equal(learned.u_ff, run.u_ff_paper)
-    assert comparison.method_values({"ilc": metrics}, "converged")["ilc"]["operations"] == (
-        run.operations["paper"].per_iteration
-    )

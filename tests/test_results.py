@@ -1,45 +1,33 @@
-"""Tests of wafer_lib.notebook.results: metrics.json and signals .npz."""
+"""Tests of wafer_lib.notebook.results: the provenance written beside every saved run."""
 
 import json
+import re
+from dataclasses import dataclass
 
 import numpy as np
-import pytest
-from numpy.testing import assert_array_equal
 
-from wafer_lib.notebook.results import read_metrics, read_signals, write_metrics, write_signals
-
-
-def test_metrics_round_trip_and_numpy_conversion(tmp_path):
-    m = {
-        "a": np.float64(1.5),
-        "b": np.int64(3),
-        "c": np.array([1.0, 2.0]),
-        "d": {"x": True},
-        "e": "text",
-        "f": None,
-    }
-    write_metrics(tmp_path / "run", m)
-    back = read_metrics(tmp_path / "run")
-    assert back == {"a": 1.5, "b": 3, "c": [1.0, 2.0], "d": {"x": True}, "e": "text", "f": None}
-    json.loads((tmp_path / "run" / "metrics.json").read_text())  # valid strict JSON
+from wafer_lib.experiments.records import Record
+from wafer_lib.notebook import chapter
+from wafer_lib.notebook.results import PROVENANCE_PACKAGES, provenance
 
 
-@pytest.mark.parametrize(
-    "bad", [float("nan"), float("inf"), [1.0, float("nan")], {"inner": float("-inf")}]
-)
-def test_non_finite_metric_raises_naming_the_key(tmp_path, bad):
-    with pytest.raises(ValueError, match="metric 'peak"):
-        write_metrics(tmp_path, {"peak": bad})
+def test_provenance_names_python_packages_and_commit():
+    p = provenance()
+    assert set(p) == {"python", "implementation", "platform", "packages", "commit"}
+    assert list(p["packages"]) == list(PROVENANCE_PACKAGES)
+    assert p["packages"]["numpy"] == np.__version__
+    assert p["commit"] == "unknown" or re.fullmatch(r"[0-9a-f]{12}(\+dirty)?", p["commit"])
+    json.dumps(p, allow_nan=False)  # plain JSON
 
 
-def test_unsupported_type_raises(tmp_path):
-    with pytest.raises(ValueError, match="type JSON cannot hold: object"):
-        write_metrics(tmp_path, {"peak": object()})
+@dataclass(frozen=True)
+class DemoRun(Record):
+    x: float
 
 
-def test_signals_round_trip(tmp_path):
-    sig = {"t": np.arange(5) * 0.1, "phase": np.array(["rest", "scan"])}
-    write_signals(tmp_path, "signals", sig)
-    back = read_signals(tmp_path, "signals")
-    assert_array_equal(back["t"], sig["t"])
-    assert_array_equal(back["phase"], sig["phase"])
+def test_chapter_save_writes_the_run_and_its_provenance(tmp_path):
+    assert chapter.save(DemoRun(1.5), tmp_path / "run") is None
+    assert (tmp_path / "run" / "demo_run.json").is_file()
+    assert DemoRun.load(tmp_path / "run").x == 1.5
+    written = json.loads((tmp_path / "run" / "provenance.json").read_text())
+    assert written["packages"] == provenance()["packages"]

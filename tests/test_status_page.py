@@ -6,7 +6,7 @@ from pathlib import Path
 
 import nbformat
 
-from wafer_lib.notebook import results
+from wafer_lib.notebook.results import provenance
 
 ROOT = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location("status_page", ROOT / "scripts/status_page.py")
@@ -33,10 +33,16 @@ def _executed(folder: Path, name: str, injected: dict, duration: float) -> Path:
     return path
 
 
+def _provenance(folder: Path) -> None:
+    """``provenance.json`` in a results folder, as chapter.save writes it beside a run."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "provenance.json").write_text(json.dumps(provenance(), indent=2) + "\n")
+
+
 def test_page_lists_durations_parameters_and_versions(tmp_path):
     a = _executed(tmp_path, "alpha", {"v": 0.25}, 12.34)
     b = _executed(tmp_path, "beta", {}, 1.0)
-    results.write_metrics(tmp_path / "results" / "alpha", {"x": 1.0})
+    _provenance(tmp_path / "results" / "alpha")
     text = status_page.status_page_text([b, a], pages={"alpha"})
     assert "| {doc}`alpha <alpha>` | ran | 12.3 | 2026-12-14 01:02:03 |" in text
     assert "| `beta` | ran | 1.0 |" in text  # not a page of the book: named, not linked
@@ -52,7 +58,7 @@ def test_page_lists_durations_parameters_and_versions(tmp_path):
 
 def test_results_folder_can_be_given(tmp_path):
     a = _executed(tmp_path / "x", "alpha", {}, 1.0)
-    results.write_metrics(tmp_path / "elsewhere" / "alpha", {"x": 1.0})
+    _provenance(tmp_path / "elsewhere" / "alpha")
     assert "not recorded" in status_page.status_page_text([a])
     text = status_page.status_page_text([a], results=tmp_path / "elsewhere")
     assert "not recorded" not in text
@@ -60,7 +66,7 @@ def test_results_folder_can_be_given(tmp_path):
 
 def test_page_explains_a_notebook_run_at_another_commit(tmp_path):
     a = _executed(tmp_path, "alpha", {}, 1.0)
-    results.write_metrics(tmp_path / "results" / "alpha", {"x": 1.0})
+    _provenance(tmp_path / "results" / "alpha")
     prov_path = tmp_path / "results" / "alpha" / "provenance.json"
     prov = json.loads(prov_path.read_text())
     prov["commit"] = "0123456789ab+dirty"

@@ -28,18 +28,11 @@ subpackage             holds                                                    
 matplotlib). Submodules load on first use: ``import wafer_lib`` is cheap.
 """
 
+from wafer_lib import _lazy
+
 __version__ = "0.1.0"
 
 __all__ = ["machines", "models", "methods", "evaluation", "experiments", "figures", "notebook"]
 
 
-def __getattr__(name: str):
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"wafer_lib.{name}")
-    raise AttributeError(f"module 'wafer_lib' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

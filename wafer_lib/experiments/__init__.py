@@ -9,8 +9,8 @@
   (paper A Eqs 18-21) as one run;
 - :mod:`~wafer_lib.experiments.adaptive`: the adaptive feedforward chapter's run (settings,
   studies, tables, checks) and what only the truth can tell about the adaptive law;
-- :mod:`~wafer_lib.experiments.comparison`: paper A's comparison (Table 1, learned
-  feedforwards, the studies);
+- :mod:`~wafer_lib.experiments.comparison`: paper A's comparison chapter as one run (Table 1
+  from the three method runs, learned feedforwards, the studies, the claims);
 - :mod:`~wafer_lib.experiments.stage_a`: the stage chapter's run (paper A's loop, reference and
   baseline trials);
 - :mod:`~wafer_lib.experiments.benchmarks`: the speed benchmarks of the book's Performance page;
@@ -18,7 +18,8 @@
   Figs 3-10) as one run;
 - :mod:`~wafer_lib.experiments.safety`: the safety harness, the machine's own count of the
   experiments a method ran (unstable, tripped), read around the method's run;
-- :mod:`~wafer_lib.experiments.claims_b`: paper B's claims as data.
+- :mod:`~wafer_lib.experiments.claims_a`, :mod:`~wafer_lib.experiments.claims_b`: paper A's
+  and paper B's claims as data.
 
 May import: everything except :mod:`wafer_lib.figures` (experiments compute, they do not draw).
 
@@ -27,6 +28,8 @@ settings whose fields carry their allowed ranges), :mod:`~wafer_lib.experiments.
 (typed results saved and loaded with one schema) and :mod:`~wafer_lib.experiments.claims` (the
 papers' conclusions as data, judged into verdicts).
 """
+
+from wafer_lib import _lazy
 
 __all__ = [
     "protocol",
@@ -42,19 +45,9 @@ __all__ = [
     "claims",
     "constrained_ift",
     "safety",
+    "claims_a",
     "claims_b",
 ]
 
 
-def __getattr__(name: str):
-    # Submodules load on first use: importing one module does not import (and compile)
-    # the whole package.
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

@@ -12,8 +12,9 @@ machine, the sign study, the noise-free reference runs, the one-factor-at-a-time
 the estimates miss the ripple (:func:`identification_factors`, :func:`one_factor_study`), the
 sweeps of rho, lambda and eta, and the evaluation of Table 1 (paper A, Table 1 adaptive column)
 with its operation count. Functions of the run give the chapter's tables (pandas data frames
-with their ``*_FORMATS``), its prose numbers (:func:`prose_numbers`), its checks
-(:func:`checks`) and the files the comparison reads today (:func:`legacy_results`).
+with their ``*_FORMATS``), its prose numbers (:func:`prose_numbers`) and its checks
+(:func:`checks`); the comparison of paper A's methods (:mod:`wafer_lib.experiments.comparison`)
+reads the saved run.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -50,7 +50,6 @@ from wafer_lib.methods.counting import OperationCount
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import GAIN, NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, Trajectory, scan_trajectory
-from wafer_lib.notebook import results
 
 __all__ = [
     "ideal_theta",
@@ -70,7 +69,6 @@ __all__ = [
     "one_factor_study",
     "delay_peak_errors",
     "run",
-    "legacy_results",
     "sign_table",
     "estimates_table",
     "identification_table",
@@ -611,88 +609,6 @@ def run(settings: AdaptiveSettings) -> AdaptiveFeedforwardRun:
         operations_per_sample=operations_per_sample(params.harmonics),
         operations_paper=operations_count("adaptive", traj.n),
     )
-
-
-# ------------------------------------------------------------------------------ legacy files
-def legacy_results(run: AdaptiveFeedforwardRun, output_dir: str | Path, *, book_run: bool) -> None:
-    """Write ``metrics.json`` and ``signals.npz`` into ``output_dir``, as the chapter always has.
-
-    The comparison of paper A's methods (:mod:`wafer_lib.experiments.comparison`:
-    ``load_runs``, ``learned_from_run``) reads these two files (Table 1 keys at the top level
-    and under ``"converged"``, ``operations``, the law's ``params`` written field by field)
-    until it reads the typed run (:class:`AdaptiveFeedforwardRun`, saved beside them by
-    :func:`wafer_lib.notebook.chapter.save`). ``book_run`` records whether the checks were
-    assertions (the book's own run). The chapter's Markdown lists every key.
-    """
-    s, p = run.settings, run.params
-    lo, hi = p.bounds()
-    n_ops = run.operations.per_iteration
-    out = {
-        **run.table_1["paper"],
-        "operations": n_ops,
-        "operations_per_sample": run.operations_per_sample,
-        "operations_paper": run.operations_paper,
-        "iterations": 1,
-        "learning_runs": s.iterations,
-        "seed": s.seed,
-        "scan_velocity": s.scan_velocity,
-        "n_samples": run.n_samples,
-        "Ts": run.Ts,
-        "bandwidth": run.bandwidth,
-        "params": {
-            "rho": p.rho,
-            "lam": p.lam,
-            "eta": p.eta,
-            "harmonics": p.harmonics,
-            "pitch": p.pitch,
-            "gain": p.gain,
-            "theta_min": list(lo),
-            "theta_max": list(hi),
-            "adaptation_sign": p.adaptation_sign,
-            "synthesis_sign": p.synthesis_sign,
-            "regressor": p.regressor,
-        },
-        "theta_labels": list(run.theta_labels),
-        "theta_final": list(run.theta_final),
-        "theta_ideal": list(run.theta_ideal),
-        "theta_final_one_run": list(run.theta_final_one_run),
-        "error_norm_per_iteration": list(run.error_norm_per_iteration),
-        "rms_error_scan_per_iteration": list(run.rms_error_scan_per_iteration),
-        "nominal_feedforward": run.nominal_metrics,
-        "identification": {
-            name: {
-                "theta_ideal": list(row.theta_ideal),
-                "theta_final": list(row.theta_final),
-                "max_harmonic_error": row.max_harmonic_error,
-                "max_harmonic_error_4x": row.max_harmonic_error_4x,
-                "feedforward_advance": row.factor.feedforward_advance,
-            }
-            for name, row in run.identification.items()
-        },
-        "converged": {
-            **run.table_1["converged"],
-            "operations": n_ops,
-            "iterations": s.iterations,
-            "theta_final": list(run.theta_final),
-            "meaning": "estimates warm-started over `iterations` learning runs, then "
-            "evaluated (still adapting) on the evaluation seeds",
-        },
-    }
-    results.write_metrics(output_dir, {**out, "book_run": bool(book_run)})
-    top, conv = run.evaluation_trial, run.evaluation_trial_converged
-    signals = {
-        "t": top.t,
-        "reference": top.reference,
-        "u_ff_nominal": run.u_ff_nominal,
-        "u_ff": top.u_ff,
-        "u_ff_converged": conv.u_ff,
-        "error": top.error,
-        "error_converged": conv.error,
-        "theta": top.law_record,
-        "theta_converged": conv.law_record,
-        "theta_learning": run.theta_learning,
-    }
-    results.write_signals(output_dir, "signals", signals)
 
 
 # ------------------------------------------------------------------------------------- tables

@@ -1,10 +1,28 @@
-"""Paper A's comparison as data: Table 1 beside the paper's values, and the claims table.
+"""Paper A's comparison of its three methods as one run: Table 1, Figs 6-8, the studies, the claims.
 
-The three method notebooks (ILC, iterative feedforward tuning, adaptive feedforward) each
-write ``metrics.json`` with paper A's Table 1 keys at the top level (after the paper's 9 ILC
-cycles, 10 IFT cycles, one adaptive run) and under ``"converged"``. This module reads those
-runs, lays Table 1 out beside the quoted values of :mod:`wafer_lib.evaluation.paper_a`, and checks
-each of the paper's rank claims on the computed values.
+Paper A (section *Comparison of feedforward control methods*) compares ILC, iterative
+feedforward tuning (IFT) and adaptive feedforward on the eight metrics of its Table 1, after 9
+ILC cycles, 10 IFT cycles and one adaptive run, and draws conclusions from them. The three
+method chapters each save a typed run (:class:`~wafer_lib.experiments.ilc_chapter.IlcRun`,
+:class:`~wafer_lib.experiments.feedforward_tuning.FeedforwardTuningRun`,
+:class:`~wafer_lib.experiments.adaptive.AdaptiveFeedforwardRun`); :func:`run` reads them
+(:func:`load_method_runs`) and
+
+- lays out Table 1 at both stages, after the paper's iteration counts and converged, with one
+  operation count per iteration per method (row 8);
+- runs the three learned feedforwards (:class:`LearnedFeedforward`) on one evaluation trial
+  (Figs 6-8) and computes rows 5 and 6b of that trial with the transform variants of Eqs (6)-(7);
+- applies each learned feedforward, unchanged, to a scan at another velocity (the paper's
+  argument that IFT's controller carries over and ILC's signal does not);
+- lets every method learn afresh on machines with scaled model error, an unmodelled input delay
+  and scaled noise (:func:`learning_study`, on the designs of :func:`study_designs`).
+
+The result is a :class:`ComparisonRun`. Functions of it give the chapter's tables (each a data
+frame and the formats of its columns: :func:`table_1`, :func:`transform_table`,
+:func:`transfer_table`, :func:`study_table`, :func:`claims_table`), its glued numbers
+(:func:`prose_numbers`) and its checks (:func:`checks`, including the pinned verdicts of
+:mod:`wafer_lib.experiments.claims_a`). The figures are
+:func:`wafer_lib.figures.comparison.comparison_figures` of the run.
 """
 
 from __future__ import annotations
@@ -15,155 +33,134 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
 from wafer_lib import _checks
-from wafer_lib.evaluation.metrics import METRIC_KEYS
-from wafer_lib.evaluation.paper_a import CLAIMS, TABLE_1, TABLE_1_ROWS, Claim, claim_holds
+from wafer_lib.evaluation.metrics import (
+    METRIC_KEYS,
+    band_energy,
+    energy_beyond_bandwidth,
+    mean_squared_sensitivity,
+)
+from wafer_lib.evaluation.paper_a import TABLE_1, TABLE_1_ROWS
+from wafer_lib.evaluation.tables import MINUS, header
+from wafer_lib.experiments import claims, claims_a, ilc_chapter
 from wafer_lib.experiments import ilc as ie
-from wafer_lib.experiments.protocol import mean_metrics, nominal_bandwidth
-from wafer_lib.machines.stage_a import StageA, StageAParams
+from wafer_lib.experiments.adaptive import AdaptiveFeedforwardRun, AdaptiveSettings
+from wafer_lib.experiments.claims import Verdict
+from wafer_lib.experiments.feedforward_tuning import (
+    FeedforwardTuningRun,
+    FeedforwardTuningSettings,
+)
+from wafer_lib.experiments.ilc_chapter import IlcRun, IlcSettings
+from wafer_lib.experiments.protocol import evaluation_seeds, mean_metrics, nominal_bandwidth
+from wafer_lib.experiments.records import Record
+from wafer_lib.experiments.settings import ParameterError, Settings, setting
+from wafer_lib.machines.stage_a import StageA, StageAParams, comparison_machine
 from wafer_lib.methods import adaptive, fftune
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
-from wafer_lib.models.trajectory import Trajectory
-from wafer_lib.notebook.results import read_metrics
+from wafer_lib.models.trajectory import ScanProfile, Trajectory, scan_trajectory
+from wafer_lib.notebook.parameters import book_run
+from wafer_lib.progress import iterate
 
 __all__ = [
     "METHOD_RUNS",
-    "ClaimResult",
-    "load_runs",
-    "method_values",
-    "table_1_markdown",
-    "rank_claims",
-    "claims_markdown",
+    "RECORDS",
+    "STAGES",
+    "MODEL_ERROR_SCALES",
+    "DELAYS",
+    "NOISE_SCALES",
+    "STUDIES",
+    "TRANSFORMS",
+    "ComparisonSettings",
     "LearnedFeedforward",
-    "learned_from_run",
+    "Study",
+    "ComparisonRun",
+    "load_method_runs",
+    "inputs_are_book_runs",
     "learn",
     "method_trial",
     "evaluate_learned",
     "scaled_model_error",
+    "study_designs",
+    "learning_study",
+    "run",
+    "table_1",
+    "transform_table",
+    "transfer_table",
+    "study_table",
+    "claims_table",
+    "prose_numbers",
+    "checks",
 ]
 
-#: The notebook (and results folder) of each paper A method, keyed like paper_values.TABLE_1.
+#: The notebook (and results folder) of each paper A method, keyed like paper_a.TABLE_1.
 METHOD_RUNS: Mapping[str, str] = {
     "ilc": "ilc",
     "ift": "ift_feedforward",
     "adaptive": "adaptive_feedforward",
 }
-
-#: Which ``metrics.json`` section holds the numbers of each comparison.
+#: The typed run each method notebook saves into its results folder.
+RECORDS: Mapping[str, type[Record]] = {
+    "ilc": IlcRun,
+    "ift": FeedforwardTuningRun,
+    "adaptive": AdaptiveFeedforwardRun,
+}
+#: The two stages of Table 1: after the paper's iteration counts, and converged.
 STAGES: tuple[str, ...] = ("paper", "converged")
 
+#: Model-error scales of the study (0: the nominal rigid body; 1: the comparison machine).
+MODEL_ERROR_SCALES: tuple[float, ...] = (0.0, 1.0, 2.0, 3.0)
+#: Unmodelled input delays of the study (samples; the comparison machine has 1).
+DELAYS: tuple[int, ...] = (0, 1, 2)
+#: Scales of the measurement noise and the non-repeating disturbance of the study.
+NOISE_SCALES: tuple[float, ...] = (0.25, 1.0, 4.0, 16.0)
+#: The studies of :func:`study_designs`: field of :class:`ComparisonRun`, column title.
+STUDIES: Mapping[str, str] = {
+    "model_error_study": "model-error scale",
+    "delay_study": "unmodelled delay (samples)",
+    "noise_study": "noise scale",
+}
+#: Rows 5 and 6b of one evaluation trial by transform variant (key: column of the table).
+TRANSFORMS: Mapping[str, str] = {
+    "row5": "row 5 (default)",
+    "row5_every_bin": "row 5, every bin",
+    "row5_raw": "row 5, raw DFT",
+    "row6b_endpoints": "row 6b, endpoints",
+    "row6b_raw": "row 6b, raw DFT",
+}
 
+_VELOCITY_WHY = "m/s; paper A scans at 0.1875"
+
+
+# --------------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
-class ClaimResult:
-    """One row of the claims table."""
+class ComparisonSettings(Settings):
+    """The comparison's parameters (the notebook's parameters cell, in this order).
 
-    id: str  # the claim's stable id (paper_values.CLAIMS)
-    statement: str  # the claim as paper A makes it
-    reproduced: bool  # whether it holds in this reproduction
-    evidence: str  # the computed numbers (or study) it was judged on
-
-
-def load_runs(results_dir: str | Path) -> dict[str, dict]:
-    """Read the three methods' ``metrics.json`` from ``results_dir/<notebook>/``.
-
-    Raises
-    ------
-    FileNotFoundError
-        Naming the missing run, so the comparison cannot silently drop a method.
+    ``seed`` and ``scan_velocity`` must be those the three method runs were made with
+    (:func:`run` checks); ``new_scan_velocity`` must differ from ``scan_velocity``.
     """
-    runs = {}
-    for method, name in METHOD_RUNS.items():
-        path = Path(results_dir) / name
-        if not (path / "metrics.json").exists():
-            raise FileNotFoundError(f"no metrics.json for {method!r} in {path}: run {name} first")
-        runs[method] = read_metrics(path)
-    return runs
 
+    seed: int = setting(0, low=0, high=2**32 - 1, why="a NumPy seed")
+    scan_velocity: float = setting(0.1875, low=0.05, high=0.5, why=_VELOCITY_WHY)
+    new_scan_velocity: float = setting(
+        0.25, low=0.05, high=0.5, why=_VELOCITY_WHY + "; not scan_velocity"
+    )
+    study_seeds: int = setting(3, low=1, high=50)  # evaluation seeds per point of the studies
 
-def method_values(runs: Mapping[str, Mapping], stage: str = "paper") -> dict[str, dict]:
-    """Return ``{method: {key: value}}`` of Table 1 keys for one stage of the comparison.
-
-    ``stage="paper"`` takes the top-level numbers (the paper's iteration counts),
-    ``"converged"`` the ``"converged"`` section. ``operations`` is taken per iteration
-    (per run for the adaptive method), the basis of paper A's row 8 comparison.
-    """
-    _checks.one_of("stage", stage, STAGES)
-    out = {}
-    for method, m in runs.items():
-        section = m if stage == "paper" else m["converged"]
-        vals = {k: float(section[k]) for k in METRIC_KEYS}
-        for k in METRIC_KEYS:
-            vals[f"{k}_std"] = float(section.get(f"{k}_std", 0.0))
-        vals["operations"] = float(_operations_per_iteration(m))
-        out[method] = vals
-    return out
-
-
-#: The minus sign of Table 1's cells (U+2212): a line never breaks inside "1.83e−07".
-_MINUS = "\u2212"
-
-
-def table_1_markdown(values: Mapping[str, Mapping[str, float]]) -> str:
-    """Return Table 1 as a Markdown table: computed mean +- std, the paper's value beside it.
-
-    One column per method; each cell holds the computed value (mean ``±`` standard deviation
-    over the evaluation seeds) and, after it, the paper's value labelled ``paper:``, so the
-    table keeps six columns and fits a page. Minus signs are U+2212, so that a browser never
-    breaks a number such as ``1.83e−07`` at its exponent (it may break after a hyphen).
-
-    Examples
-    --------
-    >>> v = {m: {k: 1.0 for k in (*METRIC_KEYS, "operations")} for m in METHOD_RUNS}
-    >>> table_1_markdown(v).splitlines()[0]
-    '| row | metric | unit | ILC | IFT | Adaptive |'
-    >>> table_1_markdown(v).splitlines()[2]
-    '| 1 | Peak error during scan phase | m | 1.000e+00 ± 0.0e+00 (paper: 1.83e−07) | 1.000e+00 ± 0.0e+00 (paper: 5.25e−07) | 1.000e+00 ± 0.0e+00 (paper: 2.18e−07) |'
-    """  # noqa: E501
-    methods = list(METHOD_RUNS)
-    head = "| row | metric | unit | " + " | ".join(TABLE_1[m].method for m in methods) + " |"
-    lines = [head, "|" + "---|" * (3 + len(methods))]
-    for key in (*METRIC_KEYS, "operations"):
-        row = TABLE_1_ROWS[key]
-        cells = []
-        for m in methods:
-            v = values[m][key]
-            s = values[m].get(f"{key}_std", 0.0)
-            ours = f"{v:.3g}" if key == "operations" else f"{v:.3e} ± {s:.1e}"
-            paper = (
-                TABLE_1[m].operations if key == "operations" else f"{getattr(TABLE_1[m], key):.3g}"
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if abs(self.new_scan_velocity - self.scan_velocity) < 1e-9:
+            raise ParameterError(
+                f"new_scan_velocity must differ from scan_velocity ({self.scan_velocity!r}), "
+                f"got {self.new_scan_velocity!r}"
             )
-            cells.append(f"{ours} (paper: {paper})".replace("-", _MINUS))
-        lines.append(f"| {row.row} | {row.label} | {row.unit} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
 
 
-def rank_claims(values: Mapping[str, Mapping[str, float]]) -> list[ClaimResult]:
-    """Check every rank claim of paper A (``direction`` set) on computed ``values``.
-
-    A claim holds when its method is strictly lower (higher) than each rival on each of its
-    rows, as :func:`wafer_lib.evaluation.paper_a.claim_holds` defines; the evidence lists the
-    numbers compared.
-    """
-    out = []
-    for claim in CLAIMS:
-        if claim.direction is None:
-            continue
-        ok = claim_holds(claim, values)
-        out.append(ClaimResult(claim.id, claim.statement, ok, _evidence(claim, values)))
-    return out
-
-
-def claims_markdown(results: list[ClaimResult]) -> str:
-    """Return the claims table as Markdown: claim, reproduced or not, evidence."""
-    lines = ["| claim | reproduced | evidence |", "|---|---|---|"]
-    for r in results:
-        lines.append(f"| {r.statement} | {'yes' if r.reproduced else '**no**'} | {r.evidence} |")
-    return "\n".join(lines)
-
-
+# ------------------------------------------------------------------------ learned feedforward
 @dataclass(frozen=True)
 class LearnedFeedforward:
     """What a method learned, in a form that can be applied to any reference."""
@@ -176,45 +173,54 @@ class LearnedFeedforward:
     params: adaptive.AdaptiveParams | None = None  # adaptive: the online law (runs again)
     iterations: int = 0  # learning iterations spent (trials for ILC/IFT updates)
 
+    @classmethod
+    def from_run(cls, record: Record, reference: Trajectory) -> LearnedFeedforward:
+        """What a method chapter's run learned by the paper's iteration count.
 
-def learned_from_run(method: str, run_dir: str | Path, reference: Trajectory) -> LearnedFeedforward:
-    """Rebuild what a method notebook learned from its saved results (the paper's stage).
-
-    ILC: ``u_ff`` of ``signals.npz`` (after 9 cycles); IFT: ``theta`` of ``signals.npz`` and
-    ``structure`` of ``metrics.json`` (after 10 iterations); adaptive: ``params`` of
-    ``metrics.json`` (the law restarts from zero estimates, as in one run).
-    """
-    _checks.one_of("method", method, tuple(METHOD_RUNS))
-    run_dir = Path(run_dir)
-    metrics = read_metrics(run_dir)
-    with np.load(run_dir / "signals.npz") as z:
-        if method == "ilc":
-            u = np.asarray(z["u_ff"], dtype=float)
+        ILC (:class:`IlcRun`): ``u_ff_paper``, after 9 cycles, on ``reference`` (which must be
+        the chapter's reference, same length); IFT (:class:`FeedforwardTuningRun`): ``theta``
+        and ``structure`` after 10 iterations; adaptive (:class:`AdaptiveFeedforwardRun`): the
+        law ``params`` (it restarts from zero estimates, as in one run).
+        """
+        if isinstance(record, IlcRun):
+            u = np.asarray(record.u_ff_paper, dtype=float)
             _checks.same_length(u_ff=u, reference=reference.position)
-            return LearnedFeedforward(method, reference, u_ff=u, iterations=9)
-        if method == "ift":
-            structure = fftune.FeedforwardStructure(**metrics["structure"])
-            return LearnedFeedforward(
-                method,
+            return cls("ilc", reference, u_ff=u, iterations=record.operations["paper"].iterations)
+        if isinstance(record, FeedforwardTuningRun):
+            return cls(
+                "ift",
                 reference,
-                theta=np.asarray(z["theta"], dtype=float),
-                structure=structure,
-                iterations=int(metrics["iterations"]),
+                theta=np.asarray(record.theta, dtype=float),
+                structure=record.structure,
+                iterations=record.paper_iterations,
             )
-    return LearnedFeedforward(method, reference, params=_adaptive_params(metrics))
+        if isinstance(record, AdaptiveFeedforwardRun):
+            return cls("adaptive", reference, params=record.params)
+        raise TypeError(
+            "record must be an IlcRun, FeedforwardTuningRun or AdaptiveFeedforwardRun, got "
+            f"{type(record).__name__}"
+        )
+
+
+#: The settings class of each method's chapter (what :func:`learn` takes).
+_SETTINGS: Mapping[str, type[Settings]] = {
+    "ilc": IlcSettings,
+    "ift": FeedforwardTuningSettings,
+    "adaptive": AdaptiveSettings,
+}
 
 
 def learn(
     method: str,
     machine: StageA,
     reference: Trajectory,
+    settings: Settings | None = None,
     *,
-    run: Mapping | None = None,
     model: NominalModelA | None = None,
     seed: int = 0,
     iterations: int | None = None,
 ) -> LearnedFeedforward:
-    """Learn one method's feedforward on ``machine`` with the settings of its chapter's run.
+    """Learn one method's feedforward on ``machine`` as its chapter does, by the paper's count.
 
     Parameters
     ----------
@@ -222,57 +228,48 @@ def learn(
         The method.
     machine, reference : StageA, Trajectory
         Where and what it learns.
-    run : mapping, optional
-        The method run's ``metrics.json`` (see :func:`load_runs`): its settings are reused,
-        so a study repeats what the chapter did. Without it, the chapters' defaults: ILC
-        norm-optimal with a 500 Hz Q-filter on the learned correction, 9 cycles; IFT Eqs
-        (18)-(19) with two harmonics, data-driven Gauss-Newton, 10 iterations; the adaptive
-        law of Eqs (22)-(26) with its defaults (nothing is learned before its run).
+    settings : IlcSettings, FeedforwardTuningSettings or AdaptiveSettings, optional
+        The method chapter's settings (a run's ``settings``), so a study repeats what the
+        chapter did; the class's defaults without it. ILC: the recommended law of the chapter
+        (norm-optimal, Eq 16, with the Q-filter of Eq 17 on the correction,
+        :data:`wafer_lib.experiments.ilc_chapter.RECOMMENDED`) from the nominal feedforward,
+        9 cycles; IFT: Eqs (18)-(19) with the settings' harmonics, the Gauss-Newton iteration
+        of Eq (21) with its step size and ridge, 10 iterations; adaptive: the law of Eqs
+        (22)-(26) with its rho, lambda and eta (nothing is learned before its run).
     model : NominalModelA, optional
         What the method knows; Eq (2) by default.
     seed : int
-        Seed of the learning trials.
+        Seed of the learning trials (trial k uses ``seed + k``).
     iterations : int, optional
-        Overrides the run's (or default) number of learning iterations.
+        Overrides the paper's number of learning iterations (ILC 9, IFT 10).
     """
     _checks.one_of("method", method, tuple(METHOD_RUNS))
+    cls = _SETTINGS[method]
+    s = cls() if settings is None else settings
+    if not isinstance(s, cls):
+        raise TypeError(f"settings of {method!r} must be {cls.__name__}, got {type(s).__name__}")
     model = NominalModelA() if model is None else model
-    run = {} if run is None else run
     if iterations is not None:
         iterations = _checks.positive_int("iterations", iterations)
     if method == "ilc":
-        k = iterations or int(run.get("iterations", 9))
-        law = ie.ilc_law(
-            "norm_optimal",
-            model,
-            reference.n,
-            weight_du=float(run.get("weight_du", 1e-11)),
-            q_cutoff_hz=float(run.get("q_cutoff_hz", 500.0)),
-        )
+        k = iterations or TABLE_1["ilc"].iterations
+        design = ilc_chapter.law_designs(s)[ilc_chapter.RECOMMENDED]
+        law = ie.ilc_law(model=model, n_samples=reference.n, **design)
         base = nominal_feedforward(model, reference)
         res = ie.run_ilc_experiment(machine, reference, law, k, base=base, seed=seed)
         return LearnedFeedforward(method, reference, u_ff=np.asarray(res.u_ff[-1]), iterations=k)
     if method == "ift":
-        k = iterations or int(run.get("iterations", 10))
-        structure = fftune.FeedforwardStructure(**run.get("structure", {}))
-        settings = dataclasses.replace(
-            fftune.TuningSettings(**run.get("settings", {})), iterations=k
+        k = iterations or TABLE_1["ift"].iterations
+        # the chapter's structure and Eq (21) settings (FeedforwardTuningRun.structure/.tuning)
+        structure = fftune.FeedforwardStructure(harmonics=s.harmonics)
+        tuning = fftune.TuningSettings(
+            iterations=k, step_size=s.step_size, regularization=s.regularization
         )
-        res = fftune.tune_feedforward(machine, reference, structure, settings, model, seed=seed)
+        res = fftune.tune_feedforward(machine, reference, structure, tuning, model, seed=seed)
         return LearnedFeedforward(
             method, reference, theta=np.asarray(res.theta[-1]), structure=structure, iterations=k
         )
-    return LearnedFeedforward(method, reference, params=_adaptive_params(run))
-
-
-def _adaptive_params(run: Mapping) -> adaptive.AdaptiveParams:
-    if "params" not in run:
-        return adaptive.AdaptiveParams()
-    p = dict(run["params"])
-    for key in ("theta_min", "theta_max"):
-        if isinstance(p.get(key), list):
-            p[key] = tuple(p[key])
-    return adaptive.AdaptiveParams(**p)
+    return LearnedFeedforward(method, reference, params=s.params())
 
 
 def method_trial(
@@ -285,8 +282,9 @@ def method_trial(
 ) -> Trial:
     """Run the learned feedforward on ``reference`` (the learned one or a new one) once.
 
-    ILC reuses its signal (only valid for its own trajectory); IFT evaluates its tuned
-    F(s) and ripple compensator on the new reference; the adaptive law simply runs again.
+    ILC reuses its signal (only valid for its own trajectory; held at its last value where
+    the new trial is longer); IFT evaluates its tuned F(s) and ripple compensator on the new
+    reference; the adaptive law simply runs again.
     """
     model = NominalModelA() if model is None else model
     if learned.method == "ilc":
@@ -314,6 +312,7 @@ def evaluate_learned(
     return mean_metrics(trials, reference.profile.scan_velocity, nominal_bandwidth(model))
 
 
+# ------------------------------------------------------------------------------------ studies
 def scaled_model_error(base: StageAParams, scale: float, nominal: NominalModelA) -> StageAParams:
     """Return ``base`` with its mass/damping/gain deviation from ``nominal`` scaled by ``scale``.
 
@@ -322,7 +321,6 @@ def scaled_model_error(base: StageAParams, scale: float, nominal: NominalModelA)
 
     Examples
     --------
-    >>> from wafer_lib.machines.stage_a import comparison_machine
     >>> p = scaled_model_error(comparison_machine(), 2.0, NominalModelA())
     >>> round(p.mass, 2), round(p.gain, 2)
     (5.9, 10.7)
@@ -345,18 +343,418 @@ def scaled_model_error(base: StageAParams, scale: float, nominal: NominalModelA)
     return dataclasses.replace(base, mass=mass, damping=damping, gain=gain)
 
 
-def _evidence(claim: Claim, values: Mapping[str, Mapping[str, float]]) -> str:
-    parts = []
-    for row in claim.rows:
-        nums = ", ".join(
-            f"{TABLE_1[m].method} {values[m][row]:.3g}" for m in (claim.method, *claim.versus)
+def study_designs(
+    truth: StageAParams, model: NominalModelA
+) -> dict[str, tuple[tuple[float, ...], list[StageAParams]]]:
+    """The machines of the three studies: ``{field: (levels, machines)}`` (keys of STUDIES).
+
+    - ``model_error_study``: the mass, damping and motor-constant errors of ``truth`` against
+      ``model`` scaled by :data:`MODEL_ERROR_SCALES` (:func:`scaled_model_error`; the
+      resonance and the delay kept);
+    - ``delay_study``: ``truth`` with an unmodelled input delay of :data:`DELAYS` samples (an
+      error of structure, which no parameter of IFT's F(s) can absorb);
+    - ``noise_study``: ``truth`` with its measurement noise and non-repeating disturbance
+      scaled by :data:`NOISE_SCALES`.
+    """
+    return {
+        "model_error_study": (
+            MODEL_ERROR_SCALES,
+            [scaled_model_error(truth, s, model) for s in MODEL_ERROR_SCALES],
+        ),
+        "delay_study": (DELAYS, [dataclasses.replace(truth, delay_samples=d) for d in DELAYS]),
+        "noise_study": (
+            NOISE_SCALES,
+            [
+                dataclasses.replace(
+                    truth, noise_std=truth.noise_std * s, disturbance_std=truth.disturbance_std * s
+                )
+                for s in NOISE_SCALES
+            ],
+        ),
+    }
+
+
+@dataclass(frozen=True)
+class Study(Record):
+    """One study of the comparison: each method's scan RMS error after learning, per level."""
+
+    x: tuple[float, ...]  # the swept levels (scales, or delays in samples)
+    rms_error_scan: dict[str, list[float]]  # method -> scan RMS error (m) at each level
+
+
+def learning_study(
+    levels: Sequence[float],
+    machines: Sequence[StageAParams],
+    settings: Mapping[str, Settings],
+    reference: Trajectory,
+    *,
+    model: NominalModelA,
+    seed: int,
+    seeds: Sequence[int],
+) -> Study:
+    """Let every method learn afresh on each machine and evaluate it there (scan RMS error).
+
+    Parameters
+    ----------
+    levels : sequence of float
+        The swept level of each machine (stored as the study's ``x``).
+    machines : sequence of StageAParams
+        The true machines, one per level, run under ``model``'s PID (Eq 3).
+    settings : mapping of str to Settings
+        ``{method: the method chapter's settings}`` (:func:`learn`), in table order.
+    reference : Trajectory
+        The scan learned and evaluated on.
+    model : NominalModelA
+        What the methods know.
+    seed : int
+        Learning seed; ``seeds``: the evaluation seeds of each point.
+    """
+    if len(levels) != len(machines):
+        raise ValueError(f"levels and machines must pair up, got {len(levels)} and {len(machines)}")
+    out: dict[str, list[float]] = {m: [] for m in settings}
+    for params in iterate(machines, "comparison study machines"):
+        machine = StageA(params, controller=model.controller)
+        for method, s in settings.items():
+            lf = learn(method, machine, reference, s, model=model, seed=seed)
+            ev = evaluate_learned(lf, machine, reference, seeds, model=model)
+            out[method].append(ev["rms_error_scan"])
+    return Study(x=tuple(levels), rms_error_scan=out)
+
+
+# ------------------------------------------------------------------------------------- the run
+@dataclass(frozen=True)
+class ComparisonRun(Record):
+    """Everything the comparison computes (:func:`run`); saved as ``comparison_run.json``.
+
+    Per-method fields are keyed ``"ilc"``, ``"ift"``, ``"adaptive"`` (the order of Table 1).
+    ``paper_stage`` and ``converged`` hold Table 1's keys (``METRIC_KEYS``, their ``<key>_std``
+    over the evaluation seeds, and ``"operations"``: one update of the method, per iteration
+    for ILC and IFT and per run for the adaptive law), after the paper's iteration counts and
+    converged. The claims of :mod:`wafer_lib.experiments.claims_a` read these fields.
+    """
+
+    settings: ComparisonSettings
+    ilc_settings: IlcSettings  # the settings of the method runs read
+    ift_settings: FeedforwardTuningSettings
+    adaptive_settings: AdaptiveSettings
+    inputs_are_book_runs: bool  # all three method runs were made at the book's parameters
+    model: NominalModelA  # what the methods know (Eq 2, the PID of Eq 3)
+    machine: StageAParams  # the comparison machine they learned and are evaluated on
+    n_evaluation: int  # evaluation seeds behind Table 1
+    converged_iterations: dict[str, int]  # iterations (runs) behind each "converged" column
+    paper_stage: dict[str, dict[str, float]]  # Table 1 after the paper's iteration counts
+    converged: dict[str, dict[str, float]]  # Table 1 converged
+    adaptive_nominal_rms_scan: float  # scan RMS of the nominal feedforward (adaptive run, m)
+    trials: dict[str, Trial]  # first evaluation seed: "nominal" feedforward and each method
+    transform: dict[str, dict[str, float]]  # method -> TRANSFORMS variants of rows 5 and 6b
+    error_energy_beyond_bandwidth: dict[str, float]  # of the trials' errors (m^2 s)
+    velocity_error_fraction: float  # largest scan velocity error of the trials / (0.01 v)
+    new_trajectory: dict[str, dict[str, float]]  # method -> mean metrics at new_scan_velocity
+    new_trajectory_nominal: dict[str, float]  # the nominal feedforward there
+    model_error_study: Study
+    delay_study: Study
+    noise_study: Study
+    verdicts: tuple[Verdict, ...] = ()  # paper A's claims judged on this run (claims_a)
+
+
+def load_method_runs(results_dir: str | Path) -> dict[str, Record]:
+    """The three method chapters' typed runs from ``results_dir/<notebook>/``.
+
+    Raises
+    ------
+    wafer_lib.experiments.records.RecordError
+        Naming the missing or corrupt file, so the comparison cannot silently drop a method.
+    """
+    return {m: RECORDS[m].load(Path(results_dir) / METHOD_RUNS[m]) for m in METHOD_RUNS}
+
+
+def inputs_are_book_runs(records: Mapping[str, Record]) -> bool:
+    """True if every method run was made at its notebook's book parameters.
+
+    The settings each run stored are compared with the book's own runs of its notebook
+    (:func:`wafer_lib.notebook.parameters.book_run`); the comparison asserts its claims only
+    on such inputs (``Expectations.relax_unless``), whatever its own parameters.
+    """
+    return all(book_run(METHOD_RUNS[m], r.settings.as_dict()) for m, r in records.items())
+
+
+def _stage_values(table: Mapping[str, float], per_iteration: int) -> dict[str, float]:
+    vals = {k: float(table[k]) for k in METRIC_KEYS}
+    vals.update({f"{k}_std": float(table[f"{k}_std"]) for k in METRIC_KEYS})
+    vals["operations"] = float(per_iteration)
+    return vals
+
+
+def _per_iteration(record: Record) -> int:
+    if isinstance(record, AdaptiveFeedforwardRun):
+        return record.operations.per_iteration  # one run
+    return record.operations["paper"].per_iteration
+
+
+def _converged_iterations(record: Record) -> int:
+    if isinstance(record, AdaptiveFeedforwardRun):
+        return record.settings.iterations  # warm-started runs
+    return record.operations["converged"].iterations
+
+
+def run(settings: ComparisonSettings, results_dir: str | Path) -> ComparisonRun:
+    """Compare the three method runs saved in ``results_dir`` (paper A, Table 1, Figs 6-8).
+
+    Parameters
+    ----------
+    settings : ComparisonSettings
+        Seed and scan velocity of the method runs, the other velocity, the studies' seeds.
+    results_dir : str or Path
+        Folder holding ``ilc/``, ``ift_feedforward/`` and ``adaptive_feedforward/``, each with
+        its chapter's typed run (:func:`load_method_runs`).
+
+    Returns
+    -------
+    ComparisonRun
+
+    Raises
+    ------
+    ValueError
+        If a method run was made with another seed or scan velocity than ``settings``.
+
+    Notes
+    -----
+    Every method is evaluated on the comparison machine
+    (:func:`wafer_lib.machines.stage_a.comparison_machine`) under the PID of Eq (3), on the
+    evaluation seeds of :func:`wafer_lib.experiments.protocol.evaluation_seeds` (Table 1: the
+    method runs' own evaluation; Figs 6-8: the first seed; the new trajectory and the studies:
+    ``study_seeds`` seeds). The studies relearn with :func:`learn` and the methods' own
+    settings, from seed ``seed``. Rows 5 and 6 follow Eqs (6)-(7)
+    (:mod:`wafer_lib.evaluation.metrics`).
+    """
+    if not isinstance(settings, ComparisonSettings):
+        raise TypeError(f"settings must be ComparisonSettings, got {type(settings).__name__}")
+    s = settings
+    records = load_method_runs(results_dir)
+    for method, rec in records.items():
+        if rec.settings.seed != s.seed:
+            raise ValueError(f"{method} ran with seed {rec.settings.seed}, not {s.seed}")
+        if abs(rec.settings.scan_velocity - s.scan_velocity) >= 1e-12:
+            raise ValueError(
+                f"{method} ran with scan_velocity {rec.settings.scan_velocity}, "
+                f"not {s.scan_velocity}"
+            )
+    books = inputs_are_book_runs(records)
+    model = NominalModelA()
+    truth = comparison_machine()
+    machine = StageA(truth, controller=model.controller)
+    traj = scan_trajectory(ScanProfile(scan_velocity=s.scan_velocity))
+    bandwidth = nominal_bandwidth(model)
+
+    stages = {
+        stage: {
+            m: _stage_values(rec.table_1[stage], _per_iteration(rec)) for m, rec in records.items()
+        }
+        for stage in STAGES
+    }
+    learned = {m: LearnedFeedforward.from_run(rec, traj) for m, rec in records.items()}
+
+    # Figs 6-8 and rows 5 / 6b by transform: one evaluation trial
+    eval_seed = evaluation_seeds(s.seed, 1)[0]
+    trials = {"nominal": machine.run(traj, nominal_feedforward(model, traj), seed=eval_seed)}
+    for m, lf in learned.items():
+        trials[m] = method_trial(lf, machine, traj, model=model, seed=eval_seed)
+    transform = {}
+    for m in learned:
+        tr = trials[m]
+        transform[m] = {
+            "row5": mean_squared_sensitivity(tr.reference, tr.error, tr.Ts),
+            "row5_every_bin": mean_squared_sensitivity(
+                tr.reference, tr.error, tr.Ts, band_floor=0.0
+            ),
+            "row5_raw": mean_squared_sensitivity(tr.reference, tr.error, tr.Ts, detrend="none"),
+            "row6b_endpoints": energy_beyond_bandwidth(tr.u_ff, tr.Ts, bandwidth),
+            "row6b_raw": energy_beyond_bandwidth(tr.u_ff, tr.Ts, bandwidth, detrend="none"),
+        }
+    error_energy = {
+        m: band_energy(trials[m].error, traj.Ts, bandwidth, np.pi / traj.Ts) for m in learned
+    }
+    velocity_fraction = max(
+        np.abs(np.diff(tr.error)[tr.phase[1:] == "scan"]).max() / tr.Ts / (0.01 * s.scan_velocity)
+        for tr in (trials[m] for m in learned)
+    )
+
+    # the learned feedforwards on another trajectory
+    new_traj = scan_trajectory(ScanProfile(scan_velocity=s.new_scan_velocity))
+    seeds = evaluation_seeds(s.seed, s.study_seeds)
+    on_new = {
+        m: evaluate_learned(lf, machine, new_traj, seeds, model=model) for m, lf in learned.items()
+    }
+    nominal_new = mean_metrics(
+        [machine.run(new_traj, nominal_feedforward(model, new_traj), seed=x) for x in seeds],
+        s.new_scan_velocity,
+        bandwidth,
+    )
+
+    # model error, delay and noise: every method learns afresh
+    method_settings = {m: rec.settings for m, rec in records.items()}
+    studies = {
+        name: learning_study(
+            levels, machines, method_settings, traj, model=model, seed=s.seed, seeds=seeds
         )
-        parts.append(f"{TABLE_1_ROWS[row].row} ({row}): {nums}")
-    return "; ".join(parts)
+        for name, (levels, machines) in study_designs(truth, model).items()
+    }
+    out = ComparisonRun(
+        settings=s,
+        ilc_settings=records["ilc"].settings,
+        ift_settings=records["ift"].settings,
+        adaptive_settings=records["adaptive"].settings,
+        inputs_are_book_runs=books,
+        model=model,
+        machine=truth,
+        n_evaluation=len(evaluation_seeds(s.seed)),
+        converged_iterations={m: _converged_iterations(rec) for m, rec in records.items()},
+        paper_stage=stages["paper"],
+        converged=stages["converged"],
+        adaptive_nominal_rms_scan=float(records["adaptive"].nominal_metrics["rms_error_scan"]),
+        trials=trials,
+        transform=transform,
+        error_energy_beyond_bandwidth=error_energy,
+        velocity_error_fraction=float(velocity_fraction),
+        new_trajectory=on_new,
+        new_trajectory_nominal=nominal_new,
+        **studies,
+    )
+    return dataclasses.replace(out, verdicts=tuple(claims.judge(out, paper="A")))
 
 
-def _operations_per_iteration(m: Mapping) -> float:
-    for key in ("operations_per_iteration", "operations"):
-        if key in m:
-            return float(m[key])
-    raise KeyError("a run's metrics.json must hold 'operations_per_iteration' or 'operations'")
+# ------------------------------------------------------------------------------------- tables
+def _names(methods) -> dict[str, str]:
+    return {m: TABLE_1[m].method for m in methods}
+
+
+def table_1(run: ComparisonRun, stage: str = "paper") -> tuple[pd.DataFrame, dict[str, str]]:
+    """Paper A's Table 1 at one stage: each method's computed column beside the paper's.
+
+    Computed cells are the mean ``±`` standard deviation over the evaluation seeds
+    (``{:.3e} ± {:.1e}``; row 8: the operations of one update, ``{:.3g}``), the paper's
+    columns its printed values (``{:.3g}``; row 8: its formula). Minus signs are U+2212, so a
+    browser never breaks a number such as ``1.83e−07`` at its exponent. Returns the frame and
+    its formats for :func:`wafer_lib.notebook.chapter.show` (the cells are text already).
+    """
+    _checks.one_of("stage", stage, STAGES)
+    values = run.paper_stage if stage == "paper" else run.converged
+    rows = []
+    for key in (*METRIC_KEYS, "operations"):
+        row = TABLE_1_ROWS[key]
+        cells = {"row": row.row, "metric": row.label, "unit": row.unit}
+        for m, name in _names(values).items():
+            v, col = values[m][key], TABLE_1[m]
+            if key == "operations":
+                ours, paper = f"{v:.3g}", col.operations
+            else:
+                ours = f"{v:.3e} ± {values[m][f'{key}_std']:.1e}"
+                paper = f"{getattr(col, key):.3g}"
+            cells[name] = ours.replace("-", MINUS)
+            cells[f"{name} (paper)"] = paper.replace("-", MINUS)
+        rows.append(cells)
+    return pd.DataFrame(rows), {}
+
+
+def transform_table(run: ComparisonRun) -> tuple[pd.DataFrame, dict[str, str]]:
+    """Rows 5 and 6b of each method's evaluation trial with each transform (:data:`TRANSFORMS`)."""
+    names = _names(run.transform)
+    df = pd.DataFrame(
+        {"method": list(names.values())}
+        | {title: [run.transform[m][k] for m in names] for k, title in TRANSFORMS.items()}
+    )
+    return df, {title: "{:.3e}" for title in TRANSFORMS.values()}
+
+
+def transfer_table(run: ComparisonRun) -> tuple[pd.DataFrame, dict[str, str]]:
+    """Scan RMS on the own trajectory and, unchanged, on the scan at ``new_scan_velocity``."""
+    names = _names(run.new_trajectory)
+    v = run.settings.new_scan_velocity
+    own = header("scan RMS, own trajectory", "m")
+    new = header(f"scan RMS at v = {v} m/s", "m")
+    acc = header("peak acceleration error there", "m")
+    nominal = run.new_trajectory_nominal
+    df = pd.DataFrame(
+        {
+            "method": [*names.values(), "nominal feedforward"],
+            own: [run.paper_stage[m]["rms_error_scan"] for m in names] + [None],
+            new: [run.new_trajectory[m]["rms_error_scan"] for m in names]
+            + [nominal["rms_error_scan"]],
+            acc: [run.new_trajectory[m]["peak_error_acceleration"] for m in names]
+            + [nominal["peak_error_acceleration"]],
+        }
+    )
+    return df, {c: "{:.3e}" for c in (own, new, acc)}
+
+
+def study_table(run: ComparisonRun, study: str) -> tuple[pd.DataFrame, dict[str, str]]:
+    """Scan RMS error after learning (m) of each method at each level of one study.
+
+    ``study`` is a key of :data:`STUDIES` (``"model_error_study"``, ``"delay_study"``,
+    ``"noise_study"``).
+    """
+    _checks.one_of("study", study, tuple(STUDIES))
+    st: Study = getattr(run, study)
+    title = STUDIES[study]
+    columns = [f"{title} {x:g}" for x in st.x]
+    names = _names(st.rms_error_scan)
+    data = {"method": list(names.values())}
+    for i, col in enumerate(columns):
+        data[col] = [st.rms_error_scan[m][i] for m in names]
+    return pd.DataFrame(data), {col: "{:.3e}" for col in columns}
+
+
+def claims_table(run: ComparisonRun) -> tuple[pd.DataFrame, dict[str, str]]:
+    """Paper A's 18 claims judged on the run (:mod:`wafer_lib.experiments.claims_a`)."""
+    return claims.verdict_frame(claims.judge(run, paper="A")), {}
+
+
+# ------------------------------------------------------------------------- glue and checks
+def prose_numbers(run: ComparisonRun) -> dict[str, str]:
+    """Every number the chapter's text glues, formatted as printed (keys ``cmp_*``)."""
+    truth, model, ps = run.machine, run.model, run.paper_stage
+    methods = list(ps)
+    spread5 = [ps[m]["mean_squared_sensitivity"] for m in methods]
+    spread6 = [ps[m]["energy_beyond_bandwidth_ff"] for m in methods]
+    verdicts = claims.judge(run, paper="A")
+    out = {
+        "cmp_dmass": f"{100 * (truth.mass / model.mass - 1):+.1f}",
+        "cmp_ddamp": f"{100 * (truth.damping / model.damping - 1):+.0f}",
+        "cmp_dgain": f"{100 * (truth.gain / model.gain - 1):+.1f}",
+        "cmp_res_hz": f"{truth.resonance_hz:.0f}",
+        "cmp_delay": f"{truth.delay_samples}",
+        "cmp_noise_nm": f"{truth.noise_std * 1e9:g}",
+        "cmp_n_eval": f"{run.n_evaluation}",
+        **{f"cmp_conv_{m}": f"{k}" for m, k in run.converged_iterations.items()},
+        "cmp_peak_ff": f"{np.mean([ps[m]['peak_effort_ff'] for m in methods]):.2f}",
+        "cmp_row5_spread": f"{max(spread5) / min(spread5):.2f}",
+        "cmp_row6b_spread": f"{max(spread6) / min(spread6):.2f}",
+    }
+    for row, key in (("row5", "mean_squared_sensitivity"), ("row6b", "energy_beyond_bandwidth_ff")):
+        quoted = [getattr(TABLE_1[m], key) for m in methods]  # the paper's values
+        out[f"cmp_{row}_paper_spread"] = f"{max(quoted) / min(quoted):.2f}"
+    out["cmp_ops_ratio"] = f"{ps['ilc']['operations'] / ps['ift']['operations']:.3f}"
+    out["cmp_settling_margin"] = f"{run.velocity_error_fraction:.3f}"
+    out["cmp_settling_max"] = f"{max(ps[m]['settling_time'] for m in methods):g}"
+    out["cmp_claims_yes"] = f"{sum(v.holds for v in verdicts)}"
+    out["cmp_claims_all"] = f"{len(verdicts)}"
+    return out
+
+
+def checks(run: ComparisonRun) -> dict[str, bool]:
+    """The chapter's checks: the transform's effect on rows 5 and 6b, and the pinned verdicts.
+
+    The verdict of every claim of paper A must be :data:`wafer_lib.experiments.claims_a.
+    BOOK_VERDICTS` (the message names the claims that changed).
+    """
+    tf = run.transform.values()
+    raw_6b = [v["row6b_raw"] for v in tf]
+    end_6b = [v["row6b_endpoints"] for v in tf]
+    changed = claims_a.verdict_changes(claims.judge(run, paper="A"))
+    return {
+        "every-bin row 5 should exceed the band's": all(
+            v["row5_every_bin"] > v["row5"] for v in tf
+        ),
+        "the raw DFT no longer dominates row 6b": min(raw_6b) > 10 * max(end_6b),
+        f"claim verdicts changed: {changed}": not changed,
+    }

@@ -20,15 +20,14 @@ The functions of the run give the chapter's tables (:func:`gradient_table`,
 :func:`operations_table`: each a data frame and the formats of its columns for
 :func:`wafer_lib.notebook.chapter.show`), its glued numbers (:func:`prose_numbers`), its printed
 diagnostics (:func:`summary`) and its checks (:func:`checks`); the figures are
-:func:`wafer_lib.figures.fftune.chapter_figures` of the run. :func:`legacy_results` writes the
-``metrics.json`` and ``signals.npz`` the comparison chapter reads.
+:func:`wafer_lib.figures.fftune.chapter_figures` of the run. The comparison of paper A's
+methods (:mod:`wafer_lib.experiments.comparison`) reads the saved run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -50,7 +49,6 @@ from wafer_lib.methods.fftune import (
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
-from wafer_lib.notebook import results
 
 __all__ = [
     "GRADIENT_TOL",
@@ -73,7 +71,6 @@ __all__ = [
     "prose_numbers",
     "summary",
     "checks",
-    "legacy_results",
 ]
 
 #: Largest relative error of the data-driven gradient against central differences on the
@@ -606,96 +603,3 @@ def checks(run: FeedforwardTuningRun) -> dict[str, bool]:
         }
     )
     return {text: bool(ok) for text, ok in out.items()}
-
-
-# ------------------------------------------------------------------------------ legacy files
-def legacy_results(run: FeedforwardTuningRun, output_dir: str | Path, *, book_run: bool) -> None:
-    """Write ``metrics.json`` and ``signals.npz`` into ``output_dir``, as the chapter always has.
-
-    The comparison chapter (:func:`wafer_lib.experiments.comparison.load_runs`,
-    :func:`~wafer_lib.experiments.comparison.learned_from_run`,
-    :func:`~wafer_lib.experiments.comparison.learn`) reads these two files until it reads the
-    typed run (:class:`FeedforwardTuningRun`, saved by :func:`wafer_lib.notebook.chapter.save`).
-    Top level: Table 1 keys after the paper's 10 iterations (with ``<key>_std``), the same
-    under ``"converged"`` after ``iterations``; ``structure`` (with ``kc``) and ``settings``
-    (the :class:`~wafer_lib.methods.fftune.TuningSettings`) rebuild the tuning; ``theta`` of
-    ``signals.npz`` is the tuned parameter vector after 10 iterations. ``book_run`` records
-    whether the run was one of the book's (the comparison asserts its claims only then).
-    """
-    if not isinstance(book_run, bool):
-        raise ValueError(f"book_run must be True or False, got {book_run!r}")
-    res, cur = run.results["velocity"], run.results["current"]
-    k10, kl = run.paper_iterations, run.converged_iterations
-    names = list(run.names)
-
-    def block(mm, k, ops):
-        out = {key: mm[key] for key in mm}
-        out.update(
-            iterations=k,
-            operations=ops.total,
-            operations_per_iteration=ops.per_iteration,
-            experiments=res.experiments_after(k),
-            theta=res.named(k),
-            cost=float(res.cost[k]),
-        )
-        return out
-
-    structure = dataclasses.asdict(run.structure)
-    structure["kc"] = run.kc
-    m = run.metrics
-    out = {
-        "seed": run.settings.seed,
-        "scan_velocity": run.settings.scan_velocity,
-        "n_samples": run.n_samples,
-        "Ts": run.Ts,
-        "bandwidth": run.bandwidth,
-        **block(run.table_1["paper"], k10, run.operations["paper"]),
-        "operations_paper": run.operations_paper,
-        "converged": block(run.table_1["converged"], kl, run.operations["converged"]),
-        "error_norm_per_iteration": res.error_norms[: kl + 1].tolist(),
-        "cost_per_iteration": res.cost[: kl + 1].tolist(),
-        "theta_per_iteration": res.theta[: kl + 1].tolist(),
-        "parameter_names": names,
-        "structure": structure,
-        "settings": dataclasses.asdict(run.tuning),
-        "experiments_per_iteration": res.experiments_per_iteration,
-        "gradient_check_relative_error": run.gradient_checks["velocity"].relative_error,
-        "gradient_check_relative_error_hybrid": run.gradient_checks["model"].relative_error,
-        "nominal_feedforward": m["nominal"],
-        "current_reading": {
-            "after_10": m["current_paper"],
-            "converged": m["current_converged"],
-            "theta": dict(zip(names, cur.theta[k10].tolist(), strict=True)),
-            "theta_converged": dict(zip(names, cur.theta[kl].tolist(), strict=True)),
-        },
-        "hybrid_gradient_converged": m["model_converged"],
-        "no_ridge_converged": m["no_ridge_converged"],
-        "new_reference": {
-            "scan_velocity": run.settings.new_scan_velocity,
-            "nominal ff": run.new_reference["nominal"],
-            "tuned at v, velocity reading": run.new_reference["velocity"],
-            "tuned at v, current reading": run.new_reference["current"],
-        },
-    }
-    results.write_metrics(output_dir, {**out, "book_run": book_run})
-    tr = run.trials
-    results.write_signals(
-        output_dir,
-        "signals",
-        {
-            "t": tr["nominal"].t,
-            "reference": tr["nominal"].reference,
-            "phase": tr["nominal"].phase,
-            "u_ff": tr["paper"].u_ff,
-            "u_ff_converged": tr["converged"].u_ff,
-            "u_ff_nominal": tr["nominal"].u_ff,
-            "u_ff_current_reading": tr["current_paper"].u_ff,
-            "error_nominal": tr["nominal"].error,
-            "error_tuned": tr["paper"].error,
-            "error_converged": tr["converged"].error,
-            "theta": run.theta,
-            "theta_converged": run.theta_converged,
-            "theta_per_iteration": res.theta[: kl + 1],
-            "parameter_names": np.array(names),
-        },
-    )

@@ -23,15 +23,14 @@ laws built on the nominal model only:
 The result is an :class:`IlcRun` (a :class:`~wafer_lib.experiments.records.Record`). Functions
 of the run give the chapter's tables (``*_table``, with :func:`table_formats`), its glued
 numbers (:func:`prose_numbers`), its printed summaries (:func:`summary`) and its checks
-(:func:`checks`); :func:`legacy_results` writes the ``metrics.json`` and ``signals.npz`` the
-comparison chapter reads. The figures are drawn from the run by
-:func:`wafer_lib.figures.ilc.chapter_figures`.
+(:func:`checks`). The figures are drawn from the run by
+:func:`wafer_lib.figures.ilc.chapter_figures`; the comparison of paper A's methods
+(:mod:`wafer_lib.experiments.comparison`) reads the saved run.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -49,7 +48,6 @@ from wafer_lib.methods.ilc import ConvergenceCertificate, IlcResult
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
-from wafer_lib.notebook import results
 
 __all__ = [
     "PAPER_ITERATIONS",
@@ -81,9 +79,6 @@ __all__ = [
     "table_formats",
     "prose_numbers",
     "checks",
-    "legacy_metrics",
-    "legacy_signals",
-    "legacy_results",
 ]
 
 #: Learning cycles behind paper A's ILC column of Table 1 (section Comparison): 9.
@@ -995,119 +990,3 @@ def checks(run: IlcRun) -> dict[str, bool]:
         == 2 * (run.n_samples - p.n_d),
     })  # fmt: skip
     return {text: bool(ok) for text, ok in out.items()}
-
-
-# ----------------------------------------------------------------------- results on disk
-def legacy_metrics(run: IlcRun, *, book_run: bool) -> dict:
-    """The chapter's ``metrics.json`` content, keys and values as the comparison reads them.
-
-    ``book_run`` records whether this run's checks were asserted (the book's parameters).
-    """
-    s, p, lf, lr = run.settings, run.p_type, run.lifted, run.learning
-
-    def table_keys(ev: dict, stage: str) -> dict:
-        out = {key: ev[key] for key in METRIC_KEYS}
-        out.update({f"{key}_std": ev[f"{key}_std"] for key in METRIC_KEYS})
-        out["operations"] = run.operations[stage].total
-        out["iterations"] = run.operations[stage].iterations
-        return out
-
-    ops = run.operations["paper"]
-    rec_norms = lr.runs[run.recommended].error_norms
-    return {
-        **table_keys(run.table_1["paper"], "paper"),
-        "method": "ilc",
-        "law": run.recommended,
-        "weight_du": s.weight_du,
-        "q_cutoff_hz": s.q_cutoff_hz,
-        "seed": s.seed,
-        "scan_velocity": s.scan_velocity,
-        "n_samples": run.n_samples,
-        "Ts": run.Ts,
-        "bandwidth": run.bandwidth,
-        "evaluation_seeds": evaluation_seeds(s.seed),
-        "converged": {
-            **table_keys(run.table_1["converged"], "converged"),
-            "definition": f"after {s.iterations} cycles (the `iterations` parameter); "
-            "the error norm is at the trial-to-trial noise floor",
-        },
-        "error_norm_per_iteration": [float(v) for v in rec_norms],
-        "operations_per_iteration": ops.per_iteration,
-        "operations_setup": ops.offline,
-        "operations_paper_formula": operations_count("ilc", run.n_samples, PAPER_ITERATIONS),
-        "nominal_feedforward": {key: run.nominal_metrics[key] for key in METRIC_KEYS},
-        "p_type": {
-            "alpha": p.alpha,
-            "n_d": p.n_d,
-            "alpha_stable_range": list(p.alpha_range),
-            "rho_nominal": p.rho,
-            "sup_iteration_factor": p.gamma,
-            "min_error_trial": p.best_trial,
-            "diverged_at": p.run.diverged_at,
-            "error_norm_per_iteration": [float(v) for v in p.run.error_norms],
-        },
-        "certificates": {
-            k: {
-                "n_samples": c.n_samples,
-                "rho": c.rho,
-                "sigma_u": c.sigma_u,
-                "sigma_e": c.sigma_e,
-                "freq_bound": c.freq_bound,
-            }
-            for k, c in lf.certificates.items()
-        },
-        "certificate_check_nominal": {
-            "n_samples": lf.n_samples,
-            "iterations": lf.iterations,
-            "error_norm_per_iteration": {
-                k: [float(v) for v in e] for k, e in lf.error_norms.items()
-            },
-        },
-        "q_filter_sigma_max": lf.q_sigma_max,
-        "filtfilt_sigma_max": dict(lf.filtfilt_sigma_max),
-        "noise_error_norm": {
-            "mean": lr.noise_mean,
-            "std": lr.noise_std,
-            "tolerance": lr.tolerance,
-        },
-        "near_nyquist_energy": dict(lr.near_nyquist_energy),
-        "transfer": {
-            "scan_velocity": run.transfer_scan_velocity,
-            **{
-                k: {key: v[key] for key in ("peak_error_scan", "peak_error_acceleration")}
-                for k, v in run.transfer_metrics.items()
-            },
-        },
-        "book_run": bool(book_run),
-    }
-
-
-def legacy_signals(run: IlcRun) -> dict[str, np.ndarray]:
-    """The chapter's ``signals.npz`` content: reference, learned feedforwards, errors."""
-    nominal = run.trial_nominal
-    return {
-        "t": nominal.t,
-        "reference": nominal.reference,
-        "phase": nominal.phase,
-        "u_ff": run.u_ff_paper,
-        "u_ff_converged": run.u_ff_converged,
-        "u_ff_nominal": run.u_ff_nominal,
-        "error_9": run.trial_paper.error,
-        "error_nominal": nominal.error,
-        "error_converged": run.error_converged,
-        "error_norm_per_iteration": run.learning.runs[run.recommended].error_norms,
-        "p_type_error_norms": run.p_type.run.error_norms,
-    }
-
-
-def legacy_results(run: IlcRun, output_dir: str | Path, *, book_run: bool) -> None:
-    """Write ``metrics.json`` and ``signals.npz`` (and ``provenance.json``) into ``output_dir``.
-
-    The comparison chapter (:func:`wafer_lib.experiments.comparison.load_runs` and
-    :func:`~wafer_lib.experiments.comparison.learned_from_run`) reads these two files until
-    it reads the :class:`IlcRun` directly; their keys and values are those of
-    :func:`legacy_metrics` and :func:`legacy_signals`. ``book_run``: whether the run's checks
-    were asserted (the notebook passes ``expect.strict``).
-    """
-    results.write_metrics(output_dir, legacy_metrics(run, book_run=book_run))
-    results.write_signals(output_dir, "signals", legacy_signals(run))

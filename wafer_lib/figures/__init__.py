@@ -3,6 +3,7 @@
 - :mod:`~wafer_lib.figures.stage_a`: paper A's stage, loop and trials (Figs 2-5 and 6-8);
 - :mod:`~wafer_lib.figures.ilc`, :mod:`~wafer_lib.figures.fftune`,
   :mod:`~wafer_lib.figures.adaptive`: the method chapters of paper A;
+- :mod:`~wafer_lib.figures.comparison`: paper A's comparison chapter (Figs 6-8, the studies);
 - :mod:`~wafer_lib.figures.stage_b`: paper B's Figs 3-10;
 - :mod:`~wafer_lib.figures.diagrams`: the block diagrams (schemdraw).
 
@@ -10,18 +11,9 @@ The only package that imports matplotlib. It never imports :mod:`wafer_lib.machi
 :mod:`wafer_lib.experiments`: a figure takes computed results and runs no simulation.
 """
 
-__all__ = ["stage_a", "ilc", "fftune", "adaptive", "stage_b", "diagrams"]
+from wafer_lib import _lazy
+
+__all__ = ["stage_a", "ilc", "fftune", "adaptive", "comparison", "stage_b", "diagrams"]
 
 
-def __getattr__(name: str):
-    # Submodules load on first use: importing one module does not import (and compile)
-    # the whole package.
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

@@ -15,18 +15,9 @@ May import: :mod:`wafer_lib.models`. Nothing under :mod:`wafer_lib.methods` impo
 (``tests/test_architecture.py``).
 """
 
+from wafer_lib import _lazy
+
 __all__ = ["stage_a", "stage_b", "loop"]
 
 
-def __getattr__(name: str):
-    # Submodules load on first use: importing one module does not import (and compile)
-    # the whole package.
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

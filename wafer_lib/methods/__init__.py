@@ -18,18 +18,9 @@ May import: :mod:`wafer_lib.models` only. A method never imports :mod:`wafer_lib
 drives a machine through the run interface it is handed (``tests/test_architecture.py``).
 """
 
+from wafer_lib import _lazy
+
 __all__ = ["ilc", "lifted", "fftune", "adaptive", "ift", "cift", "counting"]
 
 
-def __getattr__(name: str):
-    # Submodules load on first use: importing one module does not import (and compile)
-    # the whole package.
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

@@ -15,18 +15,9 @@
 May import: nothing else of wafer_lib (only the helpers ``_checks`` and ``progress``).
 """
 
+from wafer_lib import _lazy
+
 __all__ = ["nominal_a", "spec_b", "pid", "notch_pid", "trajectory", "frf", "analysis", "data"]
 
 
-def __getattr__(name: str):
-    # Submodules load on first use: importing one module does not import (and compile)
-    # the whole package.
-    if name in __all__:
-        import importlib
-
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _lazy.submodules(__name__, __all__, globals())

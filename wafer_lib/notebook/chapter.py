@@ -62,14 +62,15 @@ def show(df: pd.DataFrame, formats: Mapping[str, Any] | None = None) -> None:
     display(Markdown(tables.markdown(df, formats)))
 
 
-def save(run: Record, output_dir: str | Path) -> Path:
+def save(run: Record, output_dir: str | Path) -> None:
     """Write ``run`` into ``output_dir`` (:meth:`Record.save`) and ``provenance.json`` beside it.
 
-    ``provenance.json`` holds the Python and package versions and the commit of this process
-    (the book's status page lists them). Returns the record's JSON path.
+    The record is ``<output_dir>/<file_name>.json`` (``type(run).file_name()``, e.g.
+    ``ilc_run.json``); ``provenance.json`` holds the Python and package versions and the commit
+    of this process (the book's status page lists them). Returns None, so that a notebook cell
+    ending with it shows nothing.
     """
     if not isinstance(run, Record):
         raise TypeError(f"run must be a Record, got {type(run).__name__}")
-    path = run.save(output_dir)
+    run.save(output_dir)
     (Path(output_dir) / "provenance.json").write_text(json.dumps(provenance(), indent=2) + "\n")
-    return path

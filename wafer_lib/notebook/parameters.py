@@ -52,13 +52,10 @@ __all__ = [
 
 
 # --- shared parameters ---------------------------------------------------------------------------
-_SEED = Param("seed", int, 0, 0, 2**32 - 1, why="a NumPy seed")
 _OUTPUT_DIR = Param("output_dir", str, None, why="a folder, created if missing")
-_VELOCITY_WHY = "m/s; paper A scans at 0.1875"
-_SCAN_VELOCITY = Param("scan_velocity", float, 0.1875, 0.05, 0.5, why=_VELOCITY_WHY)
-_NEW_SCAN_VELOCITY = Param(
-    "new_scan_velocity", float, 0.25, 0.05, 0.5, why=_VELOCITY_WHY + "; not scan_velocity"
-)
+#: The comparison's input folder: where the notebooks' results are, not a knob of the
+#: experiment (``run(settings, results_dir)`` takes it beside the settings), so notebook-only.
+_RESULTS_DIR = Param("results_dir", str, None, why="the folder of the three method runs' results")
 
 
 #: Notebooks whose run is a library function with a settings class: ``notebook: (module,
@@ -80,20 +77,16 @@ SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {
         "FeedforwardTuningSettings",
         (_OUTPUT_DIR,),
     ),
+    "comparison": (
+        "wafer_lib.experiments.comparison",
+        "ComparisonSettings",
+        (_OUTPUT_DIR, _RESULTS_DIR),
+    ),
 }
 
 #: For each notebook (file stem) without a settings class, its parameters in the order of its
 #: parameters cell.
-_LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {
-    "comparison": (
-        _SEED,
-        _OUTPUT_DIR,
-        _SCAN_VELOCITY,
-        Param("results_dir", str, None, why="the folder of the three method runs' results"),
-        _NEW_SCAN_VELOCITY,
-        Param("study_seeds", int, 3, 1, 50),
-    ),
-}
+_LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {}
 
 
 #: The parameter sets the book itself runs (``make book``), as changes from the defaults: the
