@@ -206,16 +206,17 @@ def test_book_runs_are_recognised_from_the_stored_settings(records):
 def test_table_1_puts_the_papers_values_in_their_own_columns(run):
     for stage, values in (("paper", run.paper_stage), ("converged", run.converged)):
         df, formats = cmp.table_1(run, stage)
-        assert list(df.columns) == ["row", "metric", "unit", "ILC", "ILC (paper)", "IFT",
+        assert list(df.columns) == ["metric (unit)", "ILC", "ILC (paper)", "IFT",
                                     "IFT (paper)", "Adaptive", "Adaptive (paper)"]  # fmt: skip
         assert len(df) == len(METRIC_KEYS) + 1 and formats == {}
         first = df.iloc[0]
         v = values["ilc"]["peak_error_scan"]
         s = values["ilc"]["peak_error_scan_std"]
         assert first["ILC"] == f"{v:.3e} ± {s:.1e}".replace("-", "\u2212")
-        assert first["ILC (paper)"] == "1.83e\u221207" and first["unit"] == "m"
+        assert first["ILC (paper)"] == "1.83e\u221207"
+        assert first["metric (unit)"] == "1. Peak error during scan phase (m)"
         last = df.iloc[-1]
-        assert last["row"] == "8" and last["IFT (paper)"] == "(20N + 210)L"
+        assert last["metric (unit)"].startswith("8. ") and last["IFT (paper)"] == "(20N + 210)L"
         assert last["Adaptive"] == f"{values['adaptive']['operations']:.3g}"
         text = tables.markdown(df, formats)
         assert "e-" not in text and "\u2212" in text  # true minus signs only

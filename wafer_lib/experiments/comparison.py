@@ -631,6 +631,8 @@ def _names(methods) -> dict[str, str]:
 def table_1(run: ComparisonRun, stage: str = "paper") -> tuple[pd.DataFrame, dict[str, str]]:
     """Paper A's Table 1 at one stage: each method's computed column beside the paper's.
 
+    One column names the row, the metric and its unit (``"1. Peak error during scan phase
+    (m)"``), so that the seven columns fit the page.
     Computed cells are the mean ``±`` standard deviation over the evaluation seeds
     (``{:.3e} ± {:.1e}``; row 8: the operations of one update, ``{:.3g}``), the paper's
     columns its printed values (``{:.3g}``; row 8: its formula). Minus signs are U+2212, so a
@@ -642,7 +644,8 @@ def table_1(run: ComparisonRun, stage: str = "paper") -> tuple[pd.DataFrame, dic
     rows = []
     for key in (*METRIC_KEYS, "operations"):
         row = TABLE_1_ROWS[key]
-        cells = {"row": row.row, "metric": row.label, "unit": row.unit}
+        unit = f" ({row.unit})" if row.unit else ""
+        cells = {"metric (unit)": f"{row.row}. {row.label}{unit}"}  # one column: the table fits
         for m, name in _names(values).items():
             v, col = values[m][key], TABLE_1[m]
             if key == "operations":
