@@ -97,16 +97,35 @@ $(BUILD)/params/%.args: FORCE
 	@printf '%s\n' '$($*_PARAMS)' > $@.tmp
 	@if cmp -s $@.tmp $@; then rm $@.tmp; else mv $@.tmp $@; fi
 
-# Execute one notebook. The kernel runs in build/executed/ (papermill --cwd), the directory nbval
-# later starts its kernel in (the notebook's own folder), so the relative output_dir
-# ../results/<name> resolves to build/results/<name> in both runs.
+# Execute one notebook for the book, all or nothing: its executed copy build/executed/<name>.ipynb
+# and its results build/results/<name>/ change together or not at all.
+#
+# $(call book_run,NAME,PAPERMILL ARGS) runs $< (papermill) in a scratch tree build/partial/NAME/
+# laid out like build/: the kernel runs in its executed/ (--cwd), so the relative output_dir
+# ../results/NAME is the scratch results/NAME/, and its results/ links the other notebooks'
+# results folders (build/results/*), so that the comparison's results_dir ../results reads them.
+# The injected parameters are thus the same as in place, and the executed copy runs the same when
+# nbval re-executes it in build/nbval/executed/. Until papermill succeeded nothing in
+# build/executed or build/results changes (a failure or an interrupt leaves the attempt in
+# build/partial/NAME/). Then the old executed copy goes first, the results folder is renamed into
+# place, the new copy last: an interrupt in between leaves results without an executed copy, which
+# make reruns, never an executed copy beside results of another run.
+define book_run
+@rm -rf $(BUILD)/partial/$(1) && mkdir -p $(BUILD)/partial/$(1)/executed $(BUILD)/partial/$(1)/results/$(1) $(BUILD)/results
+@cd $(BUILD)/partial/$(1)/results && for d in ../../../results/*; do \
+  if [ -d "$$d" ] && [ "$${d##*/}" != $(1) ]; then ln -s "$$d" .; fi; done
+WAFER_BOOK_RUN=1 $(BIN)/papermill $< $(BUILD)/partial/$(1)/executed/$(1).ipynb --cwd $(BUILD)/partial/$(1)/executed \
+  -k python3 --no-progress-bar -r output_dir ../results/$(1) $(2) \
+  || { echo "$(1): papermill failed; $@ and $(BUILD)/results/$(1)/ are unchanged; the attempt is in $(BUILD)/partial/$(1)/" >&2; exit 1; }
+rm -f $@ && rm -rf $(BUILD)/partial/$(1)/old && if [ -e $(BUILD)/results/$(1) ]; then mv -T $(BUILD)/results/$(1) $(BUILD)/partial/$(1)/old; fi \
+  && mv -T $(BUILD)/partial/$(1)/results/$(1) $(BUILD)/results/$(1) && mv $(BUILD)/partial/$(1)/executed/$(1).ipynb $@
+@rm -rf $(BUILD)/partial/$(1)
+endef
+
 .SECONDEXPANSION:
 $(BUILD)/executed/%.ipynb: notebooks/%.ipynb $(LIB) $(ENV_STAMP) $(BUILD)/params/%.args $$($$*_DEPS)
-	@mkdir -p $(@D)/.partial
-	rm -rf $(BUILD)/results/$* && mkdir -p $(BUILD)/results/$*
-	WAFER_BOOK_RUN=1 $(BIN)/papermill $< $(@D)/.partial/$*.ipynb --cwd $(@D) -k python3 --no-progress-bar \
-	  -r output_dir ../results/$* $($*_PARAMS)
-	mv $(@D)/.partial/$*.ipynb $@
+	@mkdir -p $(@D)
+	$(call book_run,$*,$($*_PARAMS))
 
 # Paper B's Fig 8 compares IFT without and with the constraint: the same notebook runs a
 # second time with constrained=False (nbval checks both; the book shows the constrained run,
@@ -116,12 +135,8 @@ ifneq ($(wildcard notebooks/constrained_ift.ipynb),)
 EXECUTED += $(CIFT_UNCONSTRAINED)
 endif
 $(CIFT_UNCONSTRAINED): notebooks/constrained_ift.ipynb $(LIB) $(ENV_STAMP)
-	@mkdir -p $(@D)/.partial
-	rm -rf $(BUILD)/results/constrained_ift_unconstrained
-	mkdir -p $(BUILD)/results/constrained_ift_unconstrained
-	WAFER_BOOK_RUN=1 $(BIN)/papermill $< $(@D)/.partial/$(@F) --cwd $(@D) -k python3 --no-progress-bar \
-	  -r output_dir ../results/constrained_ift_unconstrained -p constrained False
-	mv $(@D)/.partial/$(@F) $@
+	@mkdir -p $(@D)
+	$(call book_run,constrained_ift_unconstrained,-p constrained False)
 
 notebooks: $(EXECUTED) ## Execute every notebooks/*.ipynb that is out of date (build/executed/)
 
@@ -140,13 +155,20 @@ $(BOOK_STAMP): $(EXECUTED) $(BOOK_SRC) $(MATHJAX_STAMP) scripts/status_page.py \
 
 # Re-run one notebook with new parameters into its own folder (default build/runs/<NB>/; OUT=
 # chooses another), never touching the book's runs. ARGS (or PARAMS) takes papermill-style
-# `-p NAME VALUE` / `-r NAME VALUE` pairs; they are checked (wafer_lib.notebook.parameters) before a kernel
-# starts. Progress lines stream to the terminal (WAFER_PROGRESS=1).
+# `-p NAME VALUE` / `-r NAME VALUE` pairs; they are checked (wafer_lib.notebook.parameters) before a
+# kernel starts. Progress lines stream to the terminal (WAFER_PROGRESS=1).
+#
+# NB, ARGS, PARAMS and OUT reach scripts/run_notebook.py verbatim, as environment variables: make
+# never expands them ($(value ...); unexport, since make would expand a command-line variable to
+# export it) and no shell reads them, so `;`, quotes, $(...), backticks and spaces are data, never
+# commands. The script splits ARGS and PARAMS into words as a shell would (shlex), expanding nothing.
+unexport NB ARGS PARAMS OUT
+run: export WAFER_RUN_NB := $(value NB)
+run: export WAFER_RUN_ARGS := $(value ARGS)
+run: export WAFER_RUN_PARAMS := $(value PARAMS)
+run: export WAFER_RUN_OUT := $(value OUT)
 run: $(ENV_STAMP) ## Re-run one notebook: make run NB=ilc ARGS="-p iterations 20" [OUT=dir]
-	@test -n "$(NB)" || { echo 'usage: make run NB=<name> ARGS="-p <param> <value> ..." [OUT=<dir>]' >&2; \
-	  echo "notebooks: $(NAMES)" >&2; exit 2; }
-	WAFER_PROGRESS=1 $(BIN)/python scripts/run_notebook.py $(NB) $(if $(OUT),--out $(OUT)) \
-	  $(ARGS) $(PARAMS)
+	WAFER_PROGRESS=1 $(BIN)/python scripts/run_notebook.py
 
 lint: $(ENV_STAMP) ## ruff check + ruff format --check on wafer_lib, tests, scripts, notebooks
 	$(BIN)/ruff check $(LINT_PATHS)
@@ -167,17 +189,24 @@ check-browser: $(BOOK_STAMP) ## Open every page of the built book in headless ch
 	WAFER_BOOK_HTML=$(HTML_DIR) WAFER_CHROMIUM=$(CHROMIUM) WAFER_SCREENSHOTS=$(BUILD)/screenshots \
 	  $(BIN)/pytest tests/test_browser.py
 
-# nbval re-executes each executed copy in its own folder (build/executed/, where papermill ran
-# it) and compares outputs after the sanitizers of tests/nbval_sanitize.cfg. The project's
-# filterwarnings=error stays on: nbval's deprecated spelling --sanitize-with would itself raise a
-# DeprecationWarning (an INTERNALERROR under "error"), so the current --nbval-sanitize-with is used.
-# The kernel is a separate process, so those filters never touch the notebooks' own code.
-nbval: $(EXECUTED) ## nbval: re-execute build/executed/*.ipynb and compare outputs
+# nbval re-executes each executed notebook and compares outputs after the sanitizers of
+# tests/nbval_sanitize.cfg, on a scratch copy: build/executed/ and build/results/ are copied to
+# build/nbval/executed/ and build/nbval/results/, and nbval starts each kernel in the notebook's
+# folder, so the relative output_dir ../results/<name> (and the comparison's results_dir
+# ../results) of the injected parameters are build/nbval/results/: nbval never writes into the
+# book's results. The project's filterwarnings=error stays on: nbval's deprecated spelling
+# --sanitize-with would itself raise a DeprecationWarning (an INTERNALERROR under "error"), so the
+# current --nbval-sanitize-with is used. The kernel is a separate process, so those filters never
+# touch the notebooks' own code.
+NBVAL := $(BUILD)/nbval
+nbval: $(EXECUTED) ## nbval: re-execute build/executed/*.ipynb (on a copy) and compare outputs
 ifeq ($(strip $(EXECUTED)),)
 	@echo "nbval: no notebooks in notebooks/"
 else
+	rm -rf $(NBVAL) && mkdir -p $(NBVAL)/executed
+	cp -a $(EXECUTED) $(NBVAL)/executed/ && cp -a $(BUILD)/results $(NBVAL)/results
 	WAFER_BOOK_RUN=1 $(BIN)/pytest --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg \
-	  $(EXECUTED)
+	  $(EXECUTED:$(BUILD)/executed/%=$(NBVAL)/executed/%)
 endif
 
 test: lint unit check-html check-browser nbval ## Everything CI runs: lint, unit, book, HTML, browser, nbval

@@ -45,8 +45,8 @@ def _modules() -> list[Path]:
     return sorted(p for p in PKG.rglob("*.py") if "__pycache__" not in p.parts)
 
 
-def _package_of(path: Path) -> str:
-    rel = path.relative_to(PKG).parts
+def _package_of(path: Path, root: Path = PKG) -> str:
+    rel = path.relative_to(root).parts
     return rel[0] if len(rel) > 1 else ""
 
 
@@ -83,8 +83,8 @@ def test_every_module_lives_in_a_subpackage_or_is_a_helper():
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(PKG)))
-def test_imports_follow_the_rules(path):
-    own = _package_of(path)
+def test_imports_follow_the_rules(path, root=PKG):
+    own = _package_of(path, root)
     bad = []
     for name in _imports(path):
         sub = _subpackage(name)
@@ -94,29 +94,28 @@ def test_imports_follow_the_rules(path):
             continue  # the package's own __init__ re-exports the subpackages
         if sub not in ALLOWED[own]:
             bad.append(name)
-    assert bad == [], f"{path.relative_to(PKG)} ({own or 'top level'}) may not import {bad}"
+    assert bad == [], f"{path.relative_to(root)} ({own or 'top level'}) may not import {bad}"
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(PKG)))
-def test_only_figures_import_plotting_libraries(path):
-    if _package_of(path) == "figures":
+def test_only_figures_import_plotting_libraries(path, root=PKG):
+    if _package_of(path, root) == "figures":
         return
     plotting = [n for n in _imports(path) if n.split(".")[0] in PLOTTING]
-    assert plotting == [], f"{path.relative_to(PKG)} imports {plotting}"
+    assert plotting == [], f"{path.relative_to(root)} imports {plotting}"
 
 
 def test_the_rules_catch_a_violation(tmp_path):
-    # The checker itself: a method that imports the machine is reported.
-    fake = PKG / "methods" / "_tmp_violation_probe.py"
-    try:
-        fake.write_text("from wafer_lib.machines.stage_a import StageA\n")
-        with pytest.raises(AssertionError, match="may not import"):
-            test_imports_follow_the_rules(fake)
-        fake.write_text("def f():\n    import matplotlib.pyplot\n")
-        with pytest.raises(AssertionError, match="imports"):
-            test_only_figures_import_plotting_libraries(fake)
-    finally:
-        fake.unlink()
+    # The checker itself, on a probe in a copy of the layout (never inside the real package,
+    # where a concurrent test run would see it): a method that imports the machine is reported.
+    fake = tmp_path / "wafer_lib" / "methods" / "probe.py"
+    fake.parent.mkdir(parents=True)
+    fake.write_text("from wafer_lib.machines.stage_a import StageA\n")
+    with pytest.raises(AssertionError, match="may not import"):
+        test_imports_follow_the_rules(fake, root=tmp_path / "wafer_lib")
+    fake.write_text("def f():\n    import matplotlib.pyplot\n")
+    with pytest.raises(AssertionError, match="imports"):
+        test_only_figures_import_plotting_libraries(fake, root=tmp_path / "wafer_lib")
 
 
 @pytest.mark.parametrize("sub", ("",) + SUBPACKAGES)

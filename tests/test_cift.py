@@ -357,8 +357,17 @@ class _FRF:
         (lambda f: np.r_[0.0, f[1:]], None, "frf.f must be strictly increasing"),
         (lambda f: np.r_[f[:-1], 5000.0], None, "frf.f must be strictly increasing"),
         (lambda f: f[:0], lambda P: P[:0], "frf.f must be a non-empty"),
-        (None, lambda P: np.r_[P[:-1], np.nan], "frf.f and frf.P must be finite"),
-        (lambda f: np.r_[f[:-1], np.inf], None, "frf.f and frf.P must be finite"),
+        (
+            None,
+            lambda P: np.r_[P[:-1], np.nan],
+            r"frf\.P must be finite on every line of the measured FRF, got \(nan\+0j\) at "
+            r"f = [\d.]+ Hz, index \d+ \(1 non-finite lines\): drop or re-measure",
+        ),
+        (
+            lambda f: np.r_[f[:-1], np.inf],
+            None,
+            r"frf\.f must be finite on every line of the measured FRF, got inf at index \d+",
+        ),
         (None, lambda P: P[:-1], "frf.P must have the shape"),
     ],
 )
@@ -375,3 +384,124 @@ def test_bad_frf_raises_naming_frf(stage, f_mod, P_mod, match):
         cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, bound_db=np.zeros(3))
     assert machine.experiments == n0
     assert NotchPIDParams().n_rho == 13
+
+
+# ------------------------------------------------------------------ non-finite inputs
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_penalty_cost_refuses_a_non_finite_g(value):
+    # phi(NaN) = 0 would have read a NaN g as "constraint met", with no penalty
+    s = cift.CIFTSettings()
+    with pytest.raises(
+        ValueError,
+        match=rf"g_db must contain only finite values, got {value!r} at index 1 "
+        r"\(1 non-finite entries\)",
+    ):
+        cift.penalty_cost([0.5, value], s.alpha_si)
+    # the edges that stay legal: g = 0 (no penalty), a large finite g, a scalar
+    assert cift.penalty_cost([0.0, 1e3], 2.0).tolist() == [0.0, 1e6]
+    assert float(cift.penalty_cost(-1.0, 2.0)) == 0.0
+
+
+def test_nyquist_crossings_refuses_a_non_finite_line():
+    L = np.array([-2 + 1j, np.nan, -2 - 1j, -0.5 - 1j, -0.5 + 1j])
+    with pytest.raises(
+        ValueError, match=r"L must contain only finite values, got \(nan\+0j\) at index 1"
+    ):
+        cift.nyquist_crossings(L)
+    with pytest.raises(ValueError, match=r"L must be 1-dimensional"):
+        cift.nyquist_crossings(np.ones((2, 3)))
+    assert cift.nyquist_crossings(np.delete(L, 1)) == 1  # without the bad line: counted
+
+
+def test_sensitivity_and_g_refuse_non_finite_frfs():
+    f = np.array([10.0, 100.0, 1000.0])
+    P = plant_frf(None, f)
+    C = cift.notch_pid_frfs(RHO0, f)
+    b = sensitivity_bound_db(f)
+    bad_P = P.copy()
+    bad_P[2] = np.nan  # a measured FRF with a NaN line: the max would skip it, or be NaN
+    with pytest.raises(
+        ValueError, match=r"P must contain only finite values, got \(nan\+0j\) at index 2"
+    ):
+        cift.sensitivity_db(bad_P, C)
+    with pytest.raises(ValueError, match=r"^P must contain only finite values"):
+        cift.constraint_g_db(bad_P, C, b)
+    bad_C = np.stack([C, C])
+    bad_C[1, 0] = complex(np.inf, 0.0)
+    with pytest.raises(
+        ValueError, match=r"C must contain only finite values, got \(inf\+0j\) at index \(1, 0\)"
+    ):
+        cift.constraint_g_db(P, bad_C, b)
+    with pytest.raises(
+        ValueError, match=r"bound_db must contain only finite values, got nan at index 0"
+    ):
+        cift.constraint_g_db(P, C, np.r_[np.nan, b[1:]])
+    # finite inputs give what they gave
+    assert np.isfinite(cift.constraint_g_db(P, np.stack([C, C]), b)).all()
+
+
+class _NoSamplingTime:
+    """Paper B's controller without .T or .Ts: the sampling time must come from the caller."""
+
+    def __init__(self, inner):
+        self._inner = inner
+        self.base, self.n_rho, self.names = inner.base, inner.n_rho, inner.names
+
+    def controller(self, rho):
+        return self._inner.controller(rho)
+
+    def log_gradient_signals(self, rho, x):
+        return self._inner.log_gradient_signals(rho, x)
+
+
+class _NaNFRF(_NoSamplingTime):
+    """A controller whose FRF has a NaN line (no base: its own .frf is used)."""
+
+    T = 1e-4
+
+    def __init__(self, inner):
+        super().__init__(inner)
+        self.base = None
+
+    def frf(self, rho, f):
+        C = self._inner.frf(rho, f)
+        C[5] = np.nan
+        return C
+
+
+def test_the_sampling_time_is_required_not_assumed(stage):
+    machine, ctrl, meas = stage
+    bare = _NoSamplingTime(ctrl)
+    n0 = machine.experiments
+    with pytest.raises(
+        ValueError,
+        match=r"controller must state its sampling time as \.T or \.Ts \(s\), or the caller "
+        r"must pass T=\.\.\.; got a _NoSamplingTime with neither",
+    ):
+        cift.run_constrained_ift(machine, bare, meas, ctrl.rho0, 1)
+    with pytest.raises(
+        ValueError, match=r"T must equal the controller's own sampling time 0\.0001 s, got 0\.0002"
+    ):
+        cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, T=2e-4)
+    with pytest.raises(ValueError, match=r"T must be a finite number > 0, got -0\.0001"):
+        cift.run_constrained_ift(machine, bare, meas, ctrl.rho0, 1, T=-1e-4)
+    assert machine.experiments == n0  # refused before any experiment
+    # given explicitly, it is the same run as with the controller's own T
+    explicit = cift.run_constrained_ift(machine, bare, meas, ctrl.rho0, 1, T=1e-4, seed=2)
+    own = cift.run_constrained_ift(machine, ctrl, meas, ctrl.rho0, 1, seed=2)
+    assert_allclose(explicit.rho, own.rho, rtol=0, atol=0)
+    assert_allclose(explicit.g_db, own.g_db, rtol=0, atol=0)
+
+
+def test_a_controller_frf_with_a_nan_line_is_refused_before_any_experiment(stage):
+    machine, ctrl, meas = stage
+    n0 = machine.experiments
+    with pytest.raises(
+        ValueError,
+        match=r"the controller FRF at rho0 must be finite on frf\.f, got \(nan\+0j\) at "
+        rf"f = {meas.f[5]:g} Hz \(index 5\): check the controller's frf",
+    ):
+        cift.run_constrained_ift(machine, _NaNFRF(ctrl), meas, ctrl.rho0, 1)
+    assert machine.experiments == n0

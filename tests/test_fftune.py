@@ -241,3 +241,23 @@ def test_bad_call_arguments_raise():
     res = fftune.tune_feedforward(machine, traj, settings=fftune.TuningSettings(iterations=1))
     with pytest.raises(ValueError, match="k must be an integer in"):
         res.experiments_after(2)
+
+
+def test_cost_refuses_an_empty_or_non_finite_error():
+    with pytest.raises(
+        ValueError,
+        match=r"error must hold at least one sample \(an empty error would cost 0, a perfect "
+        r"trial\), got an empty array",
+    ):
+        fftune.cost([], 4e-4)
+    with pytest.raises(
+        ValueError, match=r"error must contain only finite values, got nan at flat index 1"
+    ):
+        fftune.cost([1e-6, np.nan], 4e-4)
+    with pytest.raises(ValueError, match=r"error must contain only finite values, got inf"):
+        fftune.cost([np.inf], 4e-4)
+    with pytest.raises(ValueError, match=r"Ts must be a finite number > 0, got 0\.0"):
+        fftune.cost([1e-6], 0.0)
+    # the edges that stay legal: one sample, a zero error
+    assert fftune.cost([2e-6], 4e-4) == 4e-4 * 4e-12
+    assert fftune.cost(np.zeros(3), 4e-4) == 0.0

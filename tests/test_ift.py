@@ -325,3 +325,49 @@ def test_constrained_ift_on_the_second_machine_with_its_own_bound():
     # the default bound is paper B's S_b, a different result on this grid
     res_b = cift.run_constrained_ift(machine, c, meas, rho0, 1, s, seed=0)
     assert not np.isclose(res_b.g_db[0], res.g_db[0])
+
+
+class _Counting(_MassSpringDamper):
+    runs = 0
+
+    def run(self, controller, w=None, *, seed):
+        self.runs += 1
+        return super().run(controller, w, seed=seed)
+
+
+@pytest.mark.parametrize("bad", [None, -1, 1.5, True, "0", [1, 2]])
+def test_every_seeded_entry_point_requires_a_reproducible_seed(bad):
+    machine, ctrl = _Counting(), _DiscretePI()
+    msg = (
+        r"must be an integer >= 0, a numpy\.random\.Generator or a numpy\.random\.SeedSequence, "
+        r"so that the experiments can be repeated, got "
+    )
+    with pytest.raises(ValueError, match="rng_or_seed " + msg):
+        ift_estimate(machine, ctrl, [2000.0, 2.0e5], rng_or_seed=bad)
+    with pytest.raises(ValueError, match="seed " + msg):
+        run_ift(machine, ctrl, [2000.0, 2.0e5], iterations=1, seed=bad)
+    with pytest.raises(ValueError, match="rng_or_seed " + msg):
+        experiment_seeds(bad)
+    assert machine.runs == 0  # refused before any experiment
+
+
+def test_a_missing_seed_says_why_it_is_refused():
+    with pytest.raises(
+        ValueError,
+        match=r"got None \(None would draw fresh entropy from the operating system: an "
+        r"experiment that cannot be repeated; pass a seed\)",
+    ):
+        ift_estimate(_MassSpringDamper(), _DiscretePI(), [2000.0, 2.0e5], rng_or_seed=None)
+
+
+def test_the_allowed_seed_sources_still_work():
+    # the edges: seed 0, a numpy integer, a Generator (advanced), a SeedSequence
+    assert experiment_seeds(0) == experiment_seeds(np.int64(0))
+    seq = experiment_seeds(np.random.SeedSequence(0))
+    assert seq == experiment_seeds(np.random.SeedSequence(0))
+    rng = np.random.default_rng(0)
+    assert experiment_seeds(rng) != experiment_seeds(rng)  # advanced, not restarted
+    machine, ctrl = _MassSpringDamper(), _DiscretePI()
+    a = ift_estimate(machine, ctrl, [2000.0, 2.0e5], rng_or_seed=np.random.default_rng(3))
+    b = ift_estimate(machine, ctrl, [2000.0, 2.0e5], rng_or_seed=np.random.default_rng(3))
+    assert_allclose(a.gradient, b.gradient, rtol=0, atol=0)

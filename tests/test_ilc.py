@@ -297,3 +297,61 @@ def test_bad_parameters_raise_valueerror_naming_parameter():
         ilc.convergence_certificate(no, 6)
     with pytest.raises(ValueError, match=r"system must have the law's relative degree n_d=1"):
         ilc.convergence_certificate(law, 5, control.tf([1.0], [1.0, 0.0, -0.5], 1.0))
+
+
+_UNSTABLE_MODEL = (
+    r"system must be stable \(every pole inside the unit circle, \|z\| <= 1 - 1e-06\), got "
+    r"poles {poles}: the learning laws need the process sensitivity H_uf = P / \(1 \+ P C\) of "
+    r"a loop the feedback stabilises \(paper A, Eq 11\), not the open-loop plant\. Pass "
+    r"control\.feedback\(P, C\)"
+)
+
+
+def _integrating_loop():
+    """An integrating plant, a proportional controller (no integrator) and both models."""
+    P = control.tf([1.0], [1.0, -1.0], 1.0)
+    C = control.tf([0.5], [1.0], 1.0)
+    unity = control.tf([1.0], [1.0], 1.0)
+    return P, control.feedback(P, C), P * control.feedback(unity, P * C)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda g: ilc.p_type_law(g, 0.5),
+        lambda g: ilc.inverse_model_law(g),
+        lambda g: ilc.norm_optimal_law(g, 10, weight_du=1e-3),
+    ],
+    ids=["p_type", "inverse_model", "norm_optimal"],
+)
+def test_laws_refuse_a_model_with_an_integrator_up_front(make):
+    # Reproduced before the check: the law was built, and convergence_certificate (run_ilc's
+    # default) died in lifted.frequency_response with "Singular matrix" (z = 1 is a pole).
+    P, H, unreduced = _integrating_loop()
+    with pytest.raises(ValueError, match=_UNSTABLE_MODEL.format(poles=r"1\+0j")):
+        make(P)  # the open-loop plant, not the process sensitivity
+    with pytest.raises(ValueError, match=r"cancel the pole-zero pair at z = 1 of a product"):
+        make(unreduced)  # P * S keeps the plant's pole at z = 1 in its realisation
+    with pytest.raises(ValueError, match=_UNSTABLE_MODEL.format(poles=r"1\.2\+0j")):
+        make(control.tf([1.0], [1.0, -1.2], 1.0))  # an unstable loop
+    # what the message says to do works: the closed loop, or the product after minreal
+    for good in (H, control.minreal(unreduced, verbose=False)):
+        law = make(good)
+        cert = ilc.convergence_certificate(law, 10)
+        assert np.isfinite(cert.freq_bound)
+        res = ilc.run_ilc(lambda u, g=good: np.ones(10) - lifted.apply_toeplitz(g, u), law, 3,
+                          n_samples=10)  # fmt: skip
+        assert res.certificate is not None and not res.diverged
+
+
+def test_certificate_refuses_a_plant_with_an_integrator():
+    P, H, _ = _integrating_loop()
+    law = ilc.p_type_law(H, 0.5)
+    with pytest.raises(ValueError, match=_UNSTABLE_MODEL.format(poles=r"1\+0j")):
+        ilc.convergence_certificate(law, 10, system=P)
+
+
+def test_a_slow_but_stable_pole_is_allowed():
+    # the edge: paper A's H_uf has its slowest pole at |z| = 0.99918; 1 - 1e-5 is still fine
+    g = control.tf([1e-5], [1.0, -(1.0 - 1e-5)], 1.0)
+    assert ilc.p_type_law(g, 1.0).n_d == 1

@@ -54,12 +54,14 @@ def test_check_cell_makes_the_expectations_strict_only_for_the_books_runs():
 
 def test_book_runs_are_the_makefiles_runs():
     makefile = (ROOT / "Makefile").read_text()
-    # every papermill run of the book and nbval's re-runs assert their checks
+    # every papermill run of the book (one recipe, book_run) and nbval's re-runs assert their checks
     runs = [line for line in makefile.splitlines() if "/papermill " in line or "--nbval " in line]
-    assert len(runs) == 3 and all("WAFER_BOOK_RUN=1 " in line for line in runs), runs
+    assert len(runs) == 2 and all("WAFER_BOOK_RUN=1 " in line for line in runs), runs
+    assert "-r output_dir ../results/$(1) $(2)" in makefile, "book_run: NAME, then the PARAMS"
+    calls = re.findall(r"^\t\$\(call book_run,(.*)\)$", makefile, re.M)
+    assert calls == ["$*,$($*_PARAMS)", "constrained_ift_unconstrained,-p constrained False"]
     params = re.findall(r"^(\w+)_PARAMS := (.*)$", makefile, re.M)
     assert params == [("comparison", "-r results_dir ../results")], "folders only, or BOOK_RUNS"
-    assert "-r output_dir ../results/constrained_ift_unconstrained -p constrained False" in makefile
     assert P.BOOK_RUNS == {"constrained_ift": ({}, {"constrained": False})}
 
 
@@ -278,16 +280,23 @@ def test_run_folder_never_replaces_the_repository_or_the_books_runs(folder):
     assert _run_script_module().unsafe_run_folder(Path(folder)) != ""
 
 
-def test_run_folder_replaces_only_empty_or_marked_folders(tmp_path):
+def test_run_folder_replaces_only_empty_folders_or_a_runs_own_files(tmp_path):
     rn = _run_script_module()
     assert rn.unsafe_run_folder(tmp_path / "new") == ""
     (tmp_path / "empty").mkdir()
     assert rn.unsafe_run_folder(tmp_path / "empty") == ""
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "precious.txt").write_text("x")
-    assert "not an earlier run's folder" in rn.unsafe_run_folder(tmp_path / "data")
-    (tmp_path / "data" / rn.MARKER).write_text("")
+    assert "holds files no run wrote (precious.txt)" in rn.unsafe_run_folder(tmp_path / "data")
+    (tmp_path / "data" / rn.MARKER).write_text("a run of notebooks/ilc.ipynb\n")  # an old marker
+    assert "(precious.txt)" in rn.unsafe_run_folder(tmp_path / "data"), "it lists no files"
+    (tmp_path / "data" / "ilc.ipynb").write_text("{}")  # what a run writes is a run's
+    assert "(precious.txt)" in rn.unsafe_run_folder(tmp_path / "data")
+    rn.write_marker(tmp_path / "data", "ilc", "complete")  # now precious.txt is listed
     assert rn.unsafe_run_folder(tmp_path / "data") == ""
+    (tmp_path / "data" / "sub").mkdir()
+    (tmp_path / "data" / "sub" / "new.txt").write_text("x")
+    assert "(sub/new.txt)" in rn.unsafe_run_folder(tmp_path / "data")
     (tmp_path / "file").write_text("x")
     assert rn.unsafe_run_folder(tmp_path / "file") == "it is a file"
 
@@ -295,8 +304,11 @@ def test_run_folder_replaces_only_empty_or_marked_folders(tmp_path):
 def test_run_script_keeps_a_folder_it_did_not_make(tmp_path):
     (tmp_path / "precious.txt").write_text("x")
     res = _run("stage_a", "--out", str(tmp_path))
-    assert res.returncode == 2 and "not an earlier run's folder" in res.stderr
+    assert res.returncode == 2 and "holds files no run wrote (precious.txt)" in res.stderr
     assert (tmp_path / "precious.txt").read_text() == "x"
+    assert sorted(
+        p.name for p in tmp_path.parent.iterdir() if p.name.startswith(tmp_path.name)
+    ) == [tmp_path.name], "no lock, no partial folder"
 
 
 PARAMS_CELL = 'seed: int = 0  # s\noutput_dir: str = "x"  # o\nscan_velocity: float = 0.1875  # v'

@@ -167,3 +167,62 @@ def test_plain_dataclasses_nest_by_their_field_type(tmp_path):
     data["params"]["__dataclass__"] = "Other"
     with pytest.raises(RecordError, match="a stored Other"):
         WithPlain.from_json(json.dumps(data))
+
+
+@pytest.mark.parametrize("token", ["NaN", "Infinity", "-Infinity"])
+def test_bare_non_finite_tokens_are_refused_naming_file_field_and_token(tmp_path, token):
+    # json.loads accepts these non-standard tokens; a record never writes them (it writes
+    # {"__float__": "nan"}), so a hand-edited or foreign file is refused, not read as NaN.
+    path = _outer().save(tmp_path)
+    data = json.loads(path.read_text())
+    data["ratio"] = "BARE"
+    path.write_text(json.dumps(data).replace('"BARE"', token))
+    with pytest.raises(
+        RecordError, match=rf"outer\.json: field ratio holds the bare JSON token {token},"
+    ):
+        Outer.load(tmp_path)
+
+
+def test_bare_tokens_are_named_by_their_field_path():
+    def with_bare(edit) -> str:
+        data = json.loads(_outer().to_json())
+        edit(data)
+        return json.dumps(data).replace('"BARE"', "NaN")
+
+    cases = {
+        "pair.1": lambda d: d["pair"]["__tuple__"].__setitem__(1, "BARE"),
+        "inner.values.2": lambda d: d["inner"]["values"]["__array__"].__setitem__(2, "BARE"),
+        "by_name.x.label": lambda d: d["by_name"]["__dict__"]["x"].__setitem__("label", "BARE"),
+        "notes.0": lambda d: d["notes"].__setitem__(0, "BARE"),
+    }
+    for field_path, edit in cases.items():
+        with pytest.raises(RecordError, match=rf"^run\.json: field {field_path} holds the bare"):
+            Outer.from_json(with_bare(edit), source="run.json")
+    plain = json.loads(WithPlain(Plain(2.0, (1.0,))).to_json())
+    plain["params"]["fields"]["gain"] = "BARE"
+    with pytest.raises(RecordError, match="field params.gain holds the bare JSON token NaN"):
+        WithPlain.from_json(json.dumps(plain).replace('"BARE"', "NaN"))
+
+
+def test_explicit_non_finite_floats_still_load_and_others_are_refused(tmp_path):
+    # The edge that stays legal: every non-finite float the writer makes.
+    run = WithPlain(Plain(float("nan"), (float("inf"), -float("inf"))))
+    back = WithPlain.from_json(run.to_json())
+    assert np.isnan(back.params.gain) and back.params.bounds == (float("inf"), -float("inf"))
+    data = json.loads(run.to_json())
+    data["params"]["fields"]["gain"] = {"__float__": "1.5"}  # not what the writer makes
+    with pytest.raises(RecordError, match=r"'1\.5'\}.* is not one of the non-finite floats"):
+        WithPlain.from_json(json.dumps(data))
+
+
+def test_a_missing_field_names_the_file_the_class_and_what_to_do(tmp_path):
+    path = _outer().save(tmp_path)
+    data = json.loads(path.read_text())
+    del data["inner"]["label"]
+    path.write_text(json.dumps(data))
+    with pytest.raises(
+        RecordError,
+        match=r"outer\.json: inner: field 'label' of Inner is missing \(the file is older than "
+        r"this Inner, or was edited by hand: run again the chapter that saves it\)",
+    ):
+        Outer.load(tmp_path)

@@ -5,7 +5,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from wafer_lib.machines.stage_a import RippleParams, StageA, StageAParams, ripple_force
+from wafer_lib.machines.stage_a import (
+    DIVERGENCE_BOUND_M,
+    LoopDivergedError,
+    RippleParams,
+    StageA,
+    StageAParams,
+    ripple_force,
+)
 from wafer_lib.models.analysis import loop_properties
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
@@ -271,7 +278,7 @@ def test_bad_nominal_model_raises(field, value):
 
 def test_bad_trial_inputs_raise(traj):
     machine = StageA()
-    with pytest.raises(ValueError, match="same length"):
+    with pytest.raises(ValueError, match=rf"feedforward must have the reference's N = {traj.n} "):
         machine.run(traj, np.zeros(traj.n - 1))
     bad = np.zeros(traj.n)
     bad[3] = np.nan
@@ -282,3 +289,62 @@ def test_bad_trial_inputs_raise(traj):
     other = scan_trajectory(ScanProfile(Ts=1e-4, scan_duration=0.05))
     with pytest.raises(ValueError, match="reference.Ts"):
         machine.run(other)
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_feedforward_is_refused_before_the_trial(traj, value):
+    u = nominal_feedforward(NominalModelA(), traj)
+    u[7] = value
+    with pytest.raises(
+        ValueError,
+        match=rf"feedforward must contain only finite values, got {value!r} at flat index 7",
+    ):
+        StageA().run(traj, u)
+
+
+def test_a_diverged_trial_raises_naming_the_seed_and_what_to_check(traj):
+    # 1e30 V is finite: the trial runs, and its error of ~3e25 m is refused, not returned.
+    machine = StageA()
+    with pytest.raises(LoopDivergedError) as info:
+        machine.run(traj, np.full(traj.n, 1e30), seed=4)
+    msg = str(info.value)
+    assert msg.startswith("StageA.run (seed 4): the trial diverged: |error| reached ")
+    assert f"beyond DIVERGENCE_BOUND_M = {DIVERGENCE_BOUND_M:g} m" in msg
+    assert "check the feedforward (max |u_f| = 1e+30 V" in msg
+    assert "that the feedback controller stabilises this machine" in msg
+    assert isinstance(info.value, ValueError) and isinstance(info.value, FloatingPointError)
+
+
+def test_an_unstable_loop_names_the_seed(traj):
+    from wafer_lib.models.pid import PIDParams
+
+    machine = StageA(StageAParams(noise_std=0.0, disturbance_std=0.0), controller=PIDParams(kp=3e7))
+    with pytest.raises(LoopDivergedError, match=r"StageA.run \(seed 2\): the trial diverged"):
+        machine.run(traj, seed=2)
+
+
+def test_the_divergence_bound_lies_far_above_the_largest_physical_error(traj):
+    # The edge that stays legal: a feedforward scaled far beyond any sane one (100 times the
+    # nominal, a 250 V peak) still gives a trial, with errors well below the bound.
+    u = 100.0 * nominal_feedforward(NominalModelA(), traj)
+    trial = StageA().run(traj, u, seed=0)
+    assert 1e-3 < np.max(np.abs(trial.error)) < DIVERGENCE_BOUND_M / 10
+
+
+def test_an_online_law_whose_output_turns_non_finite_is_reported(traj):
+    # NaN on the last sample only: the output stays finite, the law's output does not.
+    import numba
+
+    from wafer_lib.models.data import OnlineLaw
+
+    @numba.njit
+    def nan_at_end(p, s, k, r, y, uc, uff):  # pragma: no cover - compiled
+        return np.nan if k == p[0] else uff
+
+    law = OnlineLaw(step=nan_at_end, params=np.array([traj.n - 1.0]), state=np.zeros(1))
+    with pytest.raises(
+        LoopDivergedError,
+        match=r"StageA.run \(seed 1\): the trial diverged: non-finite u_ff; check the "
+        r"feedforward .* and the online law's gains",
+    ):
+        StageA().run(traj, seed=1, online_law=law)

@@ -97,3 +97,23 @@ def test_unknown_phase_raises():
 def test_profile_at_rejects_non_finite_times():
     with pytest.raises(ValueError, match="t must contain only finite values"):
         profile_at(ScanProfile(), [0.0, np.nan])
+
+
+def test_a_trajectory_longer_than_max_samples_is_refused_naming_the_durations_and_n():
+    from wafer_lib.models.trajectory import MAX_SAMPLES
+
+    with pytest.raises(
+        ValueError,
+        match=r"rest_duration \+ acceleration_duration \+ scan_duration = 0\.02 \+ 0\.0712 \+ "
+        r"1000000\.0 = 1e\+06 s at Ts = 0\.0004 s gives N = 2,500,000,228 samples; at most "
+        r"MAX_SAMPLES = 2,000,000 are allowed \(800 s at this Ts\): shorten the durations",
+    ):
+        ScanProfile(scan_duration=1e6)  # a duration typed in the wrong unit
+    with pytest.raises(ValueError, match=r"gives N = inf samples"):
+        ScanProfile(Ts=1e-320, acceleration_duration=1.0)  # no overflow before the check
+    # the edge: exactly MAX_SAMPLES samples is allowed (the profile, not the 16 MB arrays)
+    base = ScanProfile()
+    longest = MAX_SAMPLES * base.Ts - base.rest_duration - base.acceleration_duration
+    assert ScanProfile(scan_duration=longest).n_samples == MAX_SAMPLES
+    with pytest.raises(ValueError, match="gives N = 2,000,001 samples"):
+        ScanProfile(scan_duration=longest + base.Ts)

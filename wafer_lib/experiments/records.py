@@ -13,7 +13,8 @@ the field's type names the class. ``save`` writes the small values as JSON
 (``<name>.json``) and every array of more than :data:`INLINE_LIMIT` elements into
 ``<name>.npz`` beside it; ``load`` checks that the file holds the type asked for and names
 the file and the field in every error (missing file, truncated or corrupt JSON, wrong type,
-missing field).
+missing field, and the bare ``NaN`` / ``Infinity`` tokens that :func:`json.loads` would
+otherwise accept from a hand-edited or foreign file).
 
 >>> from dataclasses import dataclass
 >>> import numpy as np
@@ -64,11 +65,20 @@ class Record:
 
     @classmethod
     def from_json(cls: type[R], text: str, *, source: str = "JSON text") -> R:
-        """The record written by :meth:`to_json` (``source`` names it in errors)."""
+        """The record written by :meth:`to_json` (``source`` names it in errors).
+
+        Raises
+        ------
+        RecordError
+            If ``text`` is not valid JSON, holds a bare ``NaN``, ``Infinity`` or
+            ``-Infinity`` (named with its field; a record writes non-finite floats as
+            ``{"__float__": "nan"}``), holds another type, or lacks a field.
+        """
         try:
-            data = json.loads(text)
+            data = json.loads(text, parse_constant=_BareConstant)
         except json.JSONDecodeError as exc:
             raise RecordError(f"{source}: not valid JSON ({exc})") from None
+        _refuse_bare_constants(data, source)
         return _decode_record(cls, data, arrays=None, where=source)
 
     # -- a folder ----------------------------------------------------------------------------
@@ -104,15 +114,31 @@ class Record:
 
     @classmethod
     def load(cls: type[R], folder: str | os.PathLike, name: str | None = None) -> R:
-        """Read the record :meth:`save` wrote into ``folder``."""
+        """Read the record :meth:`save` wrote into ``folder``.
+
+        The file is ``<folder>/<name>.json`` (``name`` defaults to :meth:`file_name`), written
+        by ``save`` of the same class: each chapter saves the record its ``run`` returns into
+        its results folder (:func:`wafer_lib.notebook.chapter.save`; ``ilc_run.json`` is the
+        :class:`~wafer_lib.experiments.ilc_chapter.IlcRun` of the ILC chapter).
+
+        Raises
+        ------
+        RecordError
+            Naming the file (and the field, where there is one) if the file is missing,
+            truncated or corrupt, holds a bare ``NaN``, ``Infinity`` or ``-Infinity`` (which
+            no record writes: it stores non-finite floats as ``{"__float__": "nan"}``), holds
+            another type or schema, lacks a field of ``cls``, or if its ``.npz`` is corrupt or
+            lacks an array.
+        """
         stem = name or cls.file_name()
         path = Path(folder) / f"{stem}.json"
         if not path.is_file():
             raise RecordError(f"{path}: no such file (has the run that writes it been made?)")
         try:
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(), parse_constant=_BareConstant)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise RecordError(f"{path}: corrupt or truncated JSON ({exc})") from None
+        _refuse_bare_constants(data, str(path))
         npz = path.with_suffix(".npz")
         arrays: dict[str, np.ndarray] = {}
         if npz.exists():
@@ -200,7 +226,11 @@ def _decode(value: Any, hint: Any, arrays: dict | None, where: str) -> Any:
             arr = np.array(items, dtype=str if dtype == "str" else dtype)
             return arr.reshape(value["shape"])
         if "__float__" in value:
-            return float(value["__float__"])
+            token = value["__float__"]
+            if token not in _NON_FINITE:
+                raise RecordError(f"{where}: {{'__float__': {token!r}}} is not one of the "
+                                  f"non-finite floats a record writes {_NON_FINITE}")  # fmt: skip
+            return float(token)
         if "__tuple__" in value:
             return tuple(_decode(v, _item_hint(hint, i), arrays, where)
                          for i, v in enumerate(value["__tuple__"]))  # fmt: skip
@@ -225,13 +255,62 @@ def _decode_record(cls: type[R], data: Any, arrays: dict | None, where: str) -> 
     for f in dataclasses.fields(cls):
         if f.name not in data:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise RecordError(f"{where}: field {f.name!r} of {cls.__name__} is missing")
+                raise RecordError(
+                    f"{where}: field {f.name!r} of {cls.__name__} is missing (the file is "
+                    f"older than this {cls.__name__}, or was edited by hand: run again the "
+                    f"chapter that saves it)"
+                )
             continue
         kwargs[f.name] = _decode(data[f.name], hints.get(f.name), arrays, f"{where}: {f.name}")
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:
         raise RecordError(f"{where}: {cls.__name__} refused the stored values ({exc})") from None
+
+
+class _BareConstant:
+    """What ``json.loads`` makes of a bare ``NaN``/``Infinity``/``-Infinity`` token here."""
+
+    def __init__(self, token: str) -> None:
+        self.token = token
+
+
+#: The only values of ``{"__float__": ...}``: ``repr`` of the non-finite floats.
+_NON_FINITE = ("nan", "inf", "-inf")
+#: Keys of the encoding (not fields) that a field path skips.
+_WRAPPERS = ("__tuple__", "__dict__", "__array__")
+
+
+def _refuse_bare_constants(data: Any, where: str) -> None:
+    """Raise naming the first bare non-finite token of ``data`` and its field path."""
+    found = _first_bare(data, ())
+    if found is not None:
+        path, token = found
+        field = ".".join(path) or "(top level)"
+        raise RecordError(
+            f"{where}: field {field} holds the bare JSON token {token}, which no record "
+            f"writes (a record stores a non-finite float as {{'__float__': 'nan'}}, 'inf' or "
+            f"'-inf'): the file was edited by hand or written by another program"
+        )
+
+
+def _first_bare(data: Any, path: tuple[str, ...]) -> tuple[tuple[str, ...], str] | None:
+    if isinstance(data, _BareConstant):
+        return path, data.token
+    if isinstance(data, dict):
+        items = data.items()
+        is_dataclass = "__dataclass__" in data
+        for k, v in items:
+            skip = k in _WRAPPERS or (is_dataclass and k == "fields")
+            found = _first_bare(v, path if skip else (*path, k))
+            if found is not None:
+                return found
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            found = _first_bare(v, (*path, str(i)))
+            if found is not None:
+                return found
+    return None
 
 
 def _record_in(hint: Any) -> Any:

@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
+from wafer_lib.figures import style
 from wafer_lib.models.data import Trial
 
 __all__ = [
@@ -47,8 +48,9 @@ def estimates_figure(
     fig = Figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
     for i, name in enumerate(labels):
-        ax.plot(t, th[:, i], color=f"C{i}", lw=1.0, label=f"${_tex(name)}$ estimate")
-        ax.axhline(ideal[i], color=f"C{i}", lw=0.9, ls="--")
+        look = style.series(i)  # the estimates are not methods: variant colours
+        ax.plot(t, th[:, i], color=look["color"], lw=1.0, label=f"${_tex(name)}$ estimate")
+        ax.axhline(ideal[i], color=look["color"], lw=0.9, ls="--")
     ax.set_xlabel("time over consecutive runs (s)")
     ax.set_ylabel("estimate (N/V)")
     ax.grid(alpha=0.3)
@@ -57,7 +59,9 @@ def estimates_figure(
     return fig
 
 
-def error_figure(trials: Mapping[str, Trial], *, scale: float = 1e-6) -> Figure:
+def error_figure(
+    trials: Mapping[str, Trial], *, scale: float = 1e-6, styles: Mapping[str, str] | None = None
+) -> Figure:
     """Tracking error of several trials (whole trial and the scan), e.g. with/without adaptation.
 
     Parameters
@@ -66,14 +70,20 @@ def error_figure(trials: Mapping[str, Trial], *, scale: float = 1e-6) -> Figure:
         Label -> trial, all on the same reference.
     scale : float
         Unit of the error axis (m); 1e-6 gives micrometres.
+    styles : mapping of label to str, optional
+        :mod:`wafer_lib.figures.style` key per label (e.g. ``{"nominal + adaptive (one run)":
+        "adaptive"}``); other labels are looked up in :data:`~wafer_lib.figures.style.LABELS`,
+        then take the variant styles.
     """
     fig = Figure(figsize=(8, 5.4), layout="constrained")
     a_all, a_scan = fig.subplots(2, 1)
     unit = "um" if scale == 1e-6 else f"{scale:g} m"
-    for i, (name, tr) in enumerate(trials.items()):
-        a_all.plot(tr.t, tr.error / scale, color=f"C{i}", lw=0.9, label=name)
+    looks = style.for_labels(trials, styles)
+    for name, tr in trials.items():
+        look = style.no_marker(looks[name])
+        a_all.plot(tr.t, tr.error / scale, lw=0.9, label=name, **look)
         sc = tr.phase == "scan"
-        a_scan.plot(tr.t[sc], tr.error[sc] / scale, color=f"C{i}", lw=0.9)
+        a_scan.plot(tr.t[sc], tr.error[sc] / scale, lw=0.9, **look)
     a_all.set_ylabel(f"error e = r - y ({unit})")
     a_all.set_title("whole trial", fontsize=9)
     a_scan.set_title("constant-velocity scan", fontsize=9)
@@ -86,7 +96,11 @@ def error_figure(trials: Mapping[str, Trial], *, scale: float = 1e-6) -> Figure:
 
 
 def sign_figure(
-    trials: Mapping[str, Trial], theta: Mapping[str, ArrayLike], *, scale: float = 1e-6
+    trials: Mapping[str, Trial],
+    theta: Mapping[str, ArrayLike],
+    *,
+    scale: float = 1e-6,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
     """Both signs of Eq (25): tracking error (top) and the estimates (bottom) of each sign.
 
@@ -98,14 +112,18 @@ def sign_figure(
         Label -> estimates of that trial (labels absent from ``trials`` are ignored).
     scale : float
         Unit of the error axis (m).
+    styles : mapping of label to str, optional
+        :mod:`wafer_lib.figures.style` key per label, as in :func:`error_figure`.
     """
     fig = Figure(figsize=(8, 5.6), layout="constrained")
     ae, at = fig.subplots(2, 1, sharex=True)
-    for i, (name, tr) in enumerate(trials.items()):
-        ae.plot(tr.t, tr.error / scale, color=f"C{i}", lw=0.9, label=name)
+    looks = style.for_labels(trials, styles)
+    for name, tr in trials.items():
+        look = style.no_marker(looks[name])
+        ae.plot(tr.t, tr.error / scale, lw=0.9, label=name, **look)
         if name in theta:
             th = np.asarray(theta[name], float)
-            at.plot(tr.t, th, color=f"C{i}", lw=0.8)
+            at.plot(tr.t, th, lw=0.8, **look)
     ae.set_ylabel("error (um)" if scale == 1e-6 else f"error ({scale:g} m)")
     ae.legend(fontsize=8)
     at.set_ylabel("estimates (N/V)")
@@ -138,20 +156,23 @@ def rho_sweep_figure(
         The default rho, marked by a vertical line.
     baseline_rms, baseline_energy : float, optional
         The nominal-feedforward values, drawn as horizontal lines.
+
+    The sweep in the adaptive method's style, the baselines in the nominal feedforward's
+    (:mod:`wafer_lib.figures.style`).
     """
     rho = np.asarray(rho, float)
     fig = Figure(figsize=(8, 5.2), layout="constrained")
     a1, a2 = fig.subplots(2, 1, sharex=True)
-    a1.loglog(rho, np.asarray(rms_error, float), "o-", color="C0")
-    a2.loglog(rho, np.asarray(energy_ff, float), "o-", color="C1")
+    a1.loglog(rho, np.asarray(rms_error, float), **style.of("adaptive"))
+    a2.loglog(rho, np.asarray(energy_ff, float), **style.of("adaptive"))
     if baseline_rms is not None:
-        a1.axhline(baseline_rms, color="0.4", ls="--", lw=0.9, label="nominal feedforward")
+        a1.axhline(baseline_rms, lw=0.9, label="nominal feedforward", **style.line("nominal"))
         a1.legend(fontsize=8)
     if baseline_energy is not None:
-        a2.axhline(baseline_energy, color="0.4", ls="--", lw=0.9)
+        a2.axhline(baseline_energy, lw=0.9, **style.line("nominal"))
     for ax in (a1, a2):
         if chosen is not None:
-            ax.axvline(chosen, color="C3", ls=":", lw=1.0)
+            ax.axvline(chosen, color=style.PALETTE["grey"], ls="--", lw=1.0)
         ax.grid(alpha=0.3, which="both")
     a1.set_ylabel("RMS scan error (m)")
     a2.set_ylabel("ff energy beyond\nbandwidth (V$^2$ s)")
@@ -185,11 +206,14 @@ def chapter_figures(run) -> dict[str, Figure]:
     return {
         "fig_adaptive_scheme": diagrams.adaptive_scheme(),
         "fig_adaptive_error": error_figure(
-            {"nominal feedforward": base, "nominal + adaptive (one run)": one}
+            {"nominal feedforward": base, "nominal + adaptive (one run)": one},
+            styles={"nominal feedforward": "nominal", "nominal + adaptive (one run)": "adaptive"},
         ),
         "fig_adaptive_sign": sign_figure(
             {"nominal feedforward": base, "+1 (default)": one, "-1 (Eq 25 as printed)": printed},
             {"+1 (default)": one.law_record, "-1 (Eq 25 as printed)": printed.law_record},
+            # the printed sign is a variant of the method, not the method: a variant style
+            styles={"nominal feedforward": "nominal", "+1 (default)": "adaptive"},
         ),
         "fig_adaptive_estimates": estimates_figure(
             t_cat,

@@ -53,15 +53,21 @@ def comparison_figures(run) -> dict[str, Figure]:
     methods = [m for m in run.trials if m != "nominal"]
     shown = {"nominal feedforward": run.trials["nominal"]}
     shown.update({TABLE_1[m].method: run.trials[m] for m in methods})
+    # each method in its style (wafer_lib.figures.style), keyed by the run's method name
+    looks = {"nominal feedforward": "nominal", **{TABLE_1[m].method: m for m in methods}}
     out = {
-        "fig_cmp_error": comparison_error_figure(shown),
-        "fig_cmp_scan": comparison_error_figure(shown, scan_only=True),
-        "fig_cmp_effort": comparison_effort_figure(shown),
+        "fig_cmp_error": comparison_error_figure(shown, styles=looks),
+        "fig_cmp_scan": comparison_error_figure(shown, scan_only=True, styles=looks),
+        "fig_cmp_effort": comparison_effort_figure(shown, styles=looks),
     }
     for field, key in _GLUE.items():
         study = getattr(run, field)
         values = {TABLE_1[m].method: v for m, v in study.rms_error_scan.items()}
         out[key] = sweep_figure(
-            list(study.x), values, xlabel=STUDY_LABELS[field], ylabel="scan RMS error (m)"
+            list(study.x),
+            values,
+            xlabel=STUDY_LABELS[field],
+            ylabel="scan RMS error (m)",
+            styles=looks,
         )
     return out

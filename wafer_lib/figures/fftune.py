@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
-from wafer_lib.figures import diagrams
+from wafer_lib.figures import diagrams, style
 from wafer_lib.methods.fftune import GradientCheck, TuningResult
 from wafer_lib.models.data import Trial
 from wafer_lib.models.trajectory import PHASES
@@ -75,7 +75,8 @@ def chapter_figures(run: Any) -> dict[str, Figure]:
         "fig_fft_cost": cost_figure(costs, mark=k10),
         "fig_fft_params": parameter_convergence_figure(res["velocity"], run.truth_labels, mark=k10),
         "fig_fft_error": error_before_after_figure(
-            {"nominal feedforward": tr["nominal"], f"tuned, {k10} iterations": tr["paper"]}
+            {"nominal feedforward": tr["nominal"], f"tuned, {k10} iterations": tr["paper"]},
+            styles={"nominal feedforward": "nominal", f"tuned, {k10} iterations": "ift"},
         ),
         "fig_fft_ridge": regularization_figure(ridge, run.kc),
         "fig_fft_readings": readings_figure(
@@ -103,6 +104,9 @@ def parameter_convergence_figure(
         Values drawn as dashed lines (e.g. the true machine's m/k, for reference only).
     mark : int, optional
         Iteration marked by a vertical line (paper A's Table 1 uses 10).
+
+    The tuned parameters in IFT's style, the reference values in the true plant's
+    (:mod:`wafer_lib.figures.style`).
     """
     names = result.names
     ncol = 4
@@ -110,13 +114,14 @@ def parameter_convergence_figure(
     fig = Figure(figsize=(10, 2.3 * nrow + 0.4), layout="constrained")
     axes = fig.subplots(nrow, ncol, sharex=True, squeeze=False)
     k = np.arange(result.theta.shape[0])
+    tuned, truth = style.of("ift"), style.line("true_plant")
     for i, ax in enumerate(axes.flat):
         if i >= len(names):
             ax.set_visible(False)
             continue
-        ax.plot(k, result.theta[:, i], "o-", ms=3, color="C0", lw=1.2)
+        ax.plot(k, result.theta[:, i], ms=3, lw=1.2, **tuned)
         if reference and names[i] in reference:
-            ax.axhline(reference[names[i]], color="C3", ls="--", lw=1.0)
+            ax.axhline(reference[names[i]], lw=1.0, **truth)
         if mark is not None and mark <= k[-1]:
             ax.axvline(mark, color="0.5", ls=":", lw=0.8)
         ax.set_title(_label(names[i]), fontsize=10)
@@ -126,8 +131,8 @@ def parameter_convergence_figure(
         ax.set_xlabel("iteration k")
     if reference:
         handles = [
-            Line2D([], [], color="C0", marker="o", ms=3, label="tuned"),
-            Line2D([], [], color="C3", ls="--", label="reference value"),
+            Line2D([], [], ms=3, label="tuned", **tuned),
+            Line2D([], [], label="reference value", **truth),
         ]
         fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=8)
     return fig
@@ -137,9 +142,10 @@ def cost_figure(results: Mapping[str, TuningResult], *, mark: int | None = 10) -
     """Cost J (Eq 20) of the trial at each theta_k, one line per run, log scale."""
     fig = Figure(figsize=(8, 3.6), layout="constrained")
     ax = fig.subplots()
-    for i, (label, res) in enumerate(results.items()):
+    looks = style.for_labels(results)  # variants of the tuning: variant styles
+    for label, res in results.items():
         k = np.arange(res.cost.size)
-        ax.semilogy(k, res.cost, "o-", ms=3, color=f"C{i}", label=label)
+        ax.semilogy(k, res.cost, ms=3, label=label, **looks[label])
     if mark is not None:
         ax.axvline(mark, color="0.5", ls=":", lw=0.8, label=f"iteration {mark} (Table 1)")
     ax.set_xlabel("iteration k")
@@ -149,16 +155,25 @@ def cost_figure(results: Mapping[str, TuningResult], *, mark: int | None = 10) -
     return fig
 
 
-def error_before_after_figure(trials: Mapping[str, Trial]) -> Figure:
-    """Tracking error of several trials: whole trial (um) and the scan magnified (nm)."""
+def error_before_after_figure(
+    trials: Mapping[str, Trial], *, styles: Mapping[str, str] | None = None
+) -> Figure:
+    """Tracking error of several trials: whole trial (um) and the scan magnified (nm).
+
+    Each trial in its style: ``styles`` maps a label to its :mod:`wafer_lib.figures.style`
+    key (e.g. ``{"tuned, 10 iterations": "ift"}``); other labels are looked up in
+    :data:`~wafer_lib.figures.style.LABELS` (paper A), then take the variant styles.
+    """
     fig = Figure(figsize=(8, 6), layout="constrained")
     aw, az = fig.subplots(2, 1)
     first = next(iter(trials.values()))
     _shade(aw, first.t, first.phase)
-    for i, (label, tr) in enumerate(trials.items()):
-        aw.plot(tr.t, tr.error * 1e6, color=f"C{i}", lw=1.0, label=label)
+    looks = style.for_labels(trials, styles)
+    for label, tr in trials.items():
+        look = style.no_marker(looks[label])
+        aw.plot(tr.t, tr.error * 1e6, lw=1.0, label=label, **look)
         scan = tr.phase == "scan"
-        az.plot(tr.t[scan], tr.error[scan] * 1e9, color=f"C{i}", lw=0.9, label=label)
+        az.plot(tr.t[scan], tr.error[scan] * 1e9, lw=0.9, label=label, **look)
     aw.set_ylabel("error e (um)")
     aw.legend(fontsize=8)
     aw.grid(alpha=0.3)
@@ -180,12 +195,13 @@ def gradient_check_figure(checks: Mapping[str, GradientCheck]) -> Figure:
     x = np.arange(len(first.names))
     fd = first.finite_difference * first.steps
     width = 0.8 / (len(checks) + 1)
-    av.bar(x, fd, width, color="0.4", label="central differences of J")
+    av.bar(x, fd, width, color=style.PALETTE["grey"], label="central differences of J")
+    looks = style.for_labels(checks)  # the gradient estimates: variant styles
     for i, (label, chk) in enumerate(checks.items(), start=1):
         g = chk.estimated * chk.steps
-        av.bar(x + i * width, g, width, color=f"C{i - 1}", label=label)
+        av.bar(x + i * width, g, width, color=looks[label]["color"], label=label)
         rel = np.abs(g - chk.finite_difference * chk.steps) / np.max(np.abs(fd))
-        ae.semilogy(x, np.maximum(rel, 1e-17), "o", color=f"C{i - 1}", label=label)
+        ae.semilogy(x, np.maximum(rel, 1e-17), label=label, **style.points_of(looks[label]))
     for ax in (av, ae):
         ax.set_xticks(x + (width * len(checks) / 2 if ax is av else 0.0))
         ax.set_xticklabels([_label(n) for n in first.names])
@@ -201,12 +217,13 @@ def regularization_figure(results: Mapping[str, TuningResult], kc: float) -> Fig
     """theta2, gamma0 and theta2 + k_c gamma0 against the iteration, with and without ridge."""
     fig = Figure(figsize=(10, 3.4), layout="constrained")
     axes = fig.subplots(1, 3)
-    for i, (label, res) in enumerate(results.items()):
+    looks = style.for_labels(results)  # with and without the ridge: variant styles
+    for label, res in results.items():
         k = np.arange(res.theta.shape[0])
         t2 = res.theta[:, res.names.index("theta2")]
         g0 = res.theta[:, res.names.index("gamma0")]
         for ax, y in zip(axes, (t2, g0, t2 + kc * g0), strict=True):
-            ax.plot(k, y, "o-", ms=3, color=f"C{i}", label=label)
+            ax.plot(k, y, ms=3, label=label, **looks[label])
     titles = (r"$\theta_2$ (V s/m)", r"$\gamma_0$", r"$\theta_2 + k_c \gamma_0$ (V s/m)")
     for ax, title in zip(axes, titles, strict=True):
         ax.set_title(title, fontsize=10)
@@ -238,10 +255,11 @@ def readings_figure(
     for ax in (ac, ae):
         _shade(ax, t, phase)
         ax.grid(alpha=0.3)
-    for i, (label, u) in enumerate(compensators.items()):
-        ac.plot(t, u * 1e3, color=f"C{i}", lw=1.0, label=label)
-    for i, (label, tr) in enumerate(trials.items()):
-        ae.plot(tr.t, tr.error * 1e9, color=f"C{i}", lw=0.8, label=label)
+    looks = style.for_labels([*compensators, *(k for k in trials if k not in compensators)])
+    for label, u in compensators.items():
+        ac.plot(t, u * 1e3, lw=1.0, label=label, **style.no_marker(looks[label]))
+    for label, tr in trials.items():
+        ae.plot(tr.t, tr.error * 1e9, lw=0.8, label=label, **style.no_marker(looks[label]))
     ac.set_ylabel(r"compensator $\hat F_{rip}$ (mV)")
     ac.legend(fontsize=8)
     ae.set_ylabel("error e (nm)")

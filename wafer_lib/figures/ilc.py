@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from wafer_lib import _checks
 from wafer_lib.evaluation.metrics import one_sided_spectrum
 from wafer_lib.evaluation.paper_a import TABLE_1
-from wafer_lib.figures import diagrams
+from wafer_lib.figures import diagrams, style
 from wafer_lib.figures.stage_a import trial_figure
 
 __all__ = [
@@ -66,7 +66,7 @@ def p_type_frequency_figure(
     ar, am = fig.subplots(2, 1, sharex=True)
     re = z.real
     zlabel = "z" if n_d == 1 else f"z^{{{n_d}}}"
-    ar.semilogx(f, re, color="C0", label=rf"Re$({zlabel} H_{{u_f}})$")
+    ar.semilogx(f, re, label=rf"Re$({zlabel} H_{{u_f}})$", **style.line("ilc"))
     am.axhline(1.0, color="0.3", lw=0.8, ls="--")
     ar.axhline(0.0, color="0.3", lw=0.8)
     for ax in (ar, am):
@@ -74,7 +74,7 @@ def p_type_frequency_figure(
         ax.grid(alpha=0.3, which="both")
     for i, a in enumerate(alphas):
         a = _checks.finite("alphas", a)
-        am.loglog(f, np.abs(1.0 - a * z), color=f"C{i + 1}",
+        am.loglog(f, np.abs(1.0 - a * z), **style.no_marker(style.series(i)),
                   label=rf"$|1 - \alpha {zlabel} H_{{u_f}}|$, $\alpha$ = {a:.3g}")  # fmt: skip
     ar.set_ylabel(r"Re (m/V)")
     am.set_ylabel("modulus")
@@ -116,19 +116,21 @@ def error_norm_figure(
         raise ValueError("norms must hold at least one curve, got an empty mapping")
     fig = Figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
-    for i, (name, vals) in enumerate(norms.items()):
+    looks = style.for_labels(norms)  # the ILC laws: variant styles
+    for name, vals in norms.items():
         v = _checks.finite_array(f"norms[{name!r}]", vals)
         label = name if labels is None else labels.get(name, name)
         k = np.arange(v.size)
-        ax.semilogy(k, v, color=f"C{i}", lw=1.3, marker="." if v.size < 60 else None,
-                    label=label)  # fmt: skip
+        look = looks[name] if v.size < 60 else style.no_marker(looks[name])
+        ax.semilogy(k, v, lw=1.3, ms=4, label=label, **look)
+        colour = look["color"]
         at = None if diverged_at is None else diverged_at.get(name)
         if at is not None and at < v.size:
-            ax.semilogy([at], [v[at]], "x", color=f"C{i}", ms=9, mew=2)
+            ax.semilogy([at], [v[at]], "x", color=colour, ms=9, mew=2)
             right = at < 0.5 * max(len(np.asarray(x)) for x in norms.values())
             ax.annotate(f"divergence declared (trial {at})", (at, v[at]),
                         xytext=(10, -5) if right else (-150, -5), textcoords="offset points",
-                        fontsize=8, color=f"C{i}")  # fmt: skip
+                        fontsize=8, color=colour)  # fmt: skip
     if noise_level is not None:
         ax.axhline(_checks.positive("noise_level", noise_level), color="0.4", ls=":", lw=1,
                    label="trial-to-trial noise of $\\|e\\|_2$")  # fmt: skip
@@ -164,11 +166,12 @@ def iteration_response_figure(
         raise ValueError("responses must hold at least one curve, got an empty mapping")
     fig = Figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
-    for i, (name, r) in enumerate(responses.items()):
+    looks = style.for_labels(responses)
+    for name, r in responses.items():
         mag = np.abs(np.asarray(r, dtype=complex))
         if mag.shape != f.shape or not np.all(np.isfinite(mag)):
             raise ValueError(f"responses[{name!r}] must be finite with shape {f.shape}")
-        ax.semilogx(f, mag, color=f"C{i}", label=name)
+        ax.semilogx(f, mag, label=name, **style.no_marker(looks[name]))
     ax.axhline(1.0, color="0.3", lw=0.8, ls="--")
     if q_cutoff_hz is not None:
         ax.axvline(q_cutoff_hz, color="0.5", lw=0.8, ls=":")
@@ -206,11 +209,12 @@ def feedforward_spectrum_figure(
         raise ValueError("signals must hold at least one signal, got an empty mapping")
     fig = Figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
-    for i, (name, u) in enumerate(signals.items()):
+    looks = style.for_labels(signals)
+    for name, u in signals.items():
         x = _checks.finite_array(f"signals[{name!r}]", u)
         omega, spec = one_sided_spectrum(x, ts)  # endpoint-detrended, as metric 6
         ax.semilogy(omega[1:] / (2 * np.pi), np.maximum(np.abs(spec[1:]), 1e-300),
-                    color=f"C{i}", lw=0.9, label=name)  # fmt: skip
+                    lw=0.9, label=name, **style.no_marker(looks[name]))  # fmt: skip
     if band_low_hz is not None:
         ax.axvspan(band_low_hz, 0.5 / ts, color="0.9", lw=0, zorder=0,
                    label="near-Nyquist band")  # fmt: skip
@@ -252,7 +256,8 @@ def certificate_envelope_figure(
     fig = Figure(figsize=(8, 3.6 * len(panels)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
     for ax, panel, ylabel in zip(axes, panels, ylabels, strict=True):
-        for i, (law, curves) in enumerate(panel.items()):
+        looks = style.for_labels(panel)
+        for law, curves in panel.items():
             if "simulated" not in curves:
                 raise ValueError(f"panel entry {law!r} must have a 'simulated' curve")
             styles = iter(["--", ":", "-."])
@@ -261,10 +266,11 @@ def certificate_envelope_figure(
                 if np.any(v <= 0):
                     raise ValueError(f"{law}[{label!r}] must be positive (log scale), got {v!r}")
                 k = np.arange(v.size)
+                colour = looks[law]["color"]
                 if label == "simulated":
-                    ax.semilogy(k, v, color=f"C{i}", lw=1.4, marker=".", label=f"{law}: simulated")
+                    ax.semilogy(k, v, color=colour, lw=1.4, marker=".", label=f"{law}: simulated")
                 else:
-                    ax.semilogy(k, v, color=f"C{i}", lw=1.0, ls=next(styles),
+                    ax.semilogy(k, v, color=colour, lw=1.0, ls=next(styles),
                                 label=f"{law}: {label}")  # fmt: skip
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, which="both")
@@ -353,7 +359,8 @@ def chapter_figures(run) -> dict[str, Figure]:
             lr.spectrum_signals, run.Ts, band_low_hz=lr.band_low_hz
         ),
         "fig_ilc_trials": trial_figure(
-            {"nominal feedforward": run.trial_nominal, f"ILC, {paper} cycles": run.trial_paper}
+            {"nominal feedforward": run.trial_nominal, f"ILC, {paper} cycles": run.trial_paper},
+            styles={"nominal feedforward": "nominal", f"ILC, {paper} cycles": "ilc"},
         ),
     }
 

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from wafer_lib.figures import style
 from wafer_lib.models.analysis import frequency_grid, frequency_response, loop_properties
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import NominalModelA
@@ -43,7 +44,7 @@ def reference_figure(traj: Trajectory) -> Figure:
     ]
     for ax, (sig, label) in zip(axes, signals, strict=True):
         _shade_phases(ax, traj.t, traj.phase)
-        ax.plot(traj.t, sig, color="C0", lw=1.5)
+        ax.plot(traj.t, sig, color=style.PALETTE["blue"], lw=1.5)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(handles=_phase_handles(), loc="upper left", fontsize=8)
@@ -66,17 +67,17 @@ def loop_bode_figure(model: NominalModelA) -> Figure:
     fig = Figure(figsize=(8, 6), layout="constrained")
     am, ap = fig.subplots(2, 1, sharex=True)
     curves = [
-        (hp, r"plant $P$ (m/V)", "C0"),
-        (hc, r"PID $C$ (V/m)", "C1"),
-        (hl, r"open loop $L = PC$", "C2"),
+        (hp, r"plant $P$ (m/V)", style.no_marker(style.series(3))),
+        (hc, r"PID $C$ (V/m)", style.no_marker(style.series(1))),
+        (hl, r"open loop $L = PC$", style.no_marker(style.series(0))),
     ]
-    for (h, label, c), ph in zip(curves, phases, strict=True):
-        am.loglog(f, np.abs(h), color=c, label=label)
-        ap.semilogx(f, np.degrees(ph), color=c)
+    for (h, label, look), ph in zip(curves, phases, strict=True):
+        am.loglog(f, np.abs(h), label=label, **look)
+        ap.semilogx(f, np.degrees(ph), **look)
     ap.axhline(-180.0, color="0.5", lw=0.8, ls="--")
     am.axhline(1.0, color="0.5", lw=0.8, ls="--")
     for ax in (am, ap):
-        ax.axvline(props.crossover_hz, color="C3", lw=0.8, ls=":")
+        ax.axvline(props.crossover_hz, color=style.PALETTE["vermillion"], lw=0.8, ls=":")
         ax.grid(alpha=0.3)
     am.annotate(
         f"crossover {props.crossover_hz:.1f} Hz\nPM {props.phase_margin_deg:.1f}°, "
@@ -85,7 +86,7 @@ def loop_bode_figure(model: NominalModelA) -> Figure:
         xytext=(10, 30),
         textcoords="offset points",
         fontsize=8,
-        color="C3",
+        color=style.PALETTE["vermillion"],
     )
     am.set_ylabel("magnitude")
     am.legend(fontsize=8)
@@ -105,16 +106,20 @@ def sensitivity_figure(model: NominalModelA) -> Figure:
     props = loop_properties(P, C)
     fig = Figure(figsize=(8, 3.8), layout="constrained")
     ax = fig.subplots()
-    ax.semilogx(f, 20 * np.log10(np.abs(S)), label=r"$|S| = |1/(1+PC)|$")
-    ax.semilogx(f, 20 * np.log10(np.abs(T)), label=r"$|T| = |PC/(1+PC)|$")
-    ax.plot(props.peak_sensitivity_hz, props.peak_sensitivity_db, "o", color="C3")
+    ax.semilogx(f, 20 * np.log10(np.abs(S)), label=r"$|S| = |1/(1+PC)|$",
+                **style.no_marker(style.series(3)))  # fmt: skip
+    ax.semilogx(f, 20 * np.log10(np.abs(T)), label=r"$|T| = |PC/(1+PC)|$",
+                **style.no_marker(style.series(1)))  # fmt: skip
+    ax.plot(
+        props.peak_sensitivity_hz, props.peak_sensitivity_db, "o", color=style.PALETTE["vermillion"]
+    )
     ax.annotate(
         f"peak |S| {props.peak_sensitivity_db:.2f} dB at {props.peak_sensitivity_hz:.0f} Hz",
         (props.peak_sensitivity_hz, props.peak_sensitivity_db),
         xytext=(-160, 10),
         textcoords="offset points",
         fontsize=8,
-        color="C3",
+        color=style.PALETTE["vermillion"],
     )
     ax.set_ylim(-80, 10)
     ax.set_xlabel("frequency (Hz)")
@@ -124,8 +129,16 @@ def sensitivity_figure(model: NominalModelA) -> Figure:
     return fig
 
 
-def trial_figure(trials: Mapping[str, Trial], *, error_scale: float = 1e-6) -> Figure:
+def trial_figure(
+    trials: Mapping[str, Trial],
+    *,
+    error_scale: float = 1e-6,
+    styles: Mapping[str, str] | None = None,
+) -> Figure:
     """Tracking error and control efforts of one or more trials, phases shaded.
+
+    Each trial is drawn in its method's style (:mod:`wafer_lib.figures.style`); its
+    feedforward :math:`u_f` in the same style with the method's markers.
 
     Parameters
     ----------
@@ -133,6 +146,10 @@ def trial_figure(trials: Mapping[str, Trial], *, error_scale: float = 1e-6) -> F
         The trials to overlay (same time base).
     error_scale : float
         Unit of the error axis in metres (1e-6: micrometres).
+    styles : mapping of label to str, optional
+        Explicit :mod:`~wafer_lib.figures.style` key per label (e.g. ``{"ILC, 9 cycles":
+        "ilc"}``); other labels take the book's labels (:data:`~wafer_lib.figures.style.LABELS`,
+        paper A), then the variant styles.
     """
     unit = {1e-6: "um", 1e-9: "nm"}.get(error_scale, f"x{error_scale:g} m")
     fig = Figure(figsize=(8, 6), layout="constrained")
@@ -141,11 +158,14 @@ def trial_figure(trials: Mapping[str, Trial], *, error_scale: float = 1e-6) -> F
     for ax in (ae, au):
         _shade_phases(ax, first.t, first.phase)
         ax.grid(alpha=0.3)
-    for i, (label, tr) in enumerate(trials.items()):
-        ae.plot(tr.t, tr.error / error_scale, color=f"C{i}", lw=1.0, label=label)
-        au.plot(tr.t, tr.u, color=f"C{i}", lw=1.0, label=f"{label}: u")
+    looks = style.for_labels(trials, styles)
+    for label, tr in trials.items():
+        look = style.no_marker(looks[label])
+        ae.plot(tr.t, tr.error / error_scale, lw=1.0, label=label, **look)
+        au.plot(tr.t, tr.u, lw=1.0, label=f"{label}: u", **look)
         if np.any(tr.u_ff):
-            au.plot(tr.t, tr.u_ff, color=f"C{i}", lw=1.0, ls="--", label=f"{label}: $u_f$")
+            au.plot(tr.t, tr.u_ff, lw=1.0, label=f"{label}: $u_f$",
+                    **style.marked(looks[label], tr.t.size))  # fmt: skip
     ae.set_ylabel(f"error e = r - y ({unit})")
     ae.legend(fontsize=8)
     au.set_ylabel("control effort (V)")
@@ -167,15 +187,26 @@ def _phase_handles():
     return [Patch(color=_PHASE_COLOURS[p], label=p) for p in PHASES]
 
 
-def comparison_error_figure(trials: Mapping[str, Trial], *, scan_only: bool = False) -> Figure:
-    """Paper A Fig 6 (whole trial) or Fig 7 (``scan_only``): the methods' tracking errors."""
+def comparison_error_figure(
+    trials: Mapping[str, Trial],
+    *,
+    scan_only: bool = False,
+    styles: Mapping[str, str] | None = None,
+) -> Figure:
+    """Paper A Fig 6 (whole trial) or Fig 7 (``scan_only``): the methods' tracking errors.
+
+    Each method in its style (:mod:`wafer_lib.figures.style`; ``styles`` maps a label to its
+    key where the label is not one of :data:`~wafer_lib.figures.style.LABELS`).
+    """
     first = next(iter(trials.values()))
     fig = Figure(figsize=(8, 3.8), layout="constrained")
     ax = fig.subplots()
     sel = first.phase == "scan" if scan_only else np.ones(first.t.size, dtype=bool)
     _shade_phases(ax, first.t[sel], first.phase[sel])
-    for i, (label, tr) in enumerate(trials.items()):
-        ax.plot(tr.t[sel], tr.error[sel] * 1e9, color=f"C{i}", lw=0.9, label=label)
+    looks = style.for_labels(trials, styles)
+    for label, tr in trials.items():
+        look = style.no_marker(looks[label])
+        ax.plot(tr.t[sel], tr.error[sel] * 1e9, lw=0.9, label=label, **look)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("error e = r - y (nm)")
     ax.set_title("scan phase" if scan_only else "whole trial", fontsize=9)
@@ -184,11 +215,14 @@ def comparison_error_figure(trials: Mapping[str, Trial], *, scan_only: bool = Fa
     return fig
 
 
-def comparison_effort_figure(trials: Mapping[str, Trial]) -> Figure:
+def comparison_effort_figure(
+    trials: Mapping[str, Trial], *, styles: Mapping[str, str] | None = None
+) -> Figure:
     """Paper A Fig 8: each method's feedforward effort, and its deviation from the nominal one.
 
     The lower panel subtracts the first trial's feedforward (the nominal model's, when it is
     passed first) so that the high-frequency content that distinguishes the methods shows.
+    Each method in its style, as :func:`comparison_error_figure`.
     """
     fig = Figure(figsize=(8, 5.5), layout="constrained")
     au, ad = fig.subplots(2, 1, sharex=True)
@@ -196,9 +230,11 @@ def comparison_effort_figure(trials: Mapping[str, Trial]) -> Figure:
     for ax in (au, ad):
         _shade_phases(ax, first.t, first.phase)
         ax.grid(alpha=0.3)
-    for i, (label, tr) in enumerate(trials.items()):
-        au.plot(tr.t, tr.u_ff, color=f"C{i}", lw=0.9, label=label)
-        ad.plot(tr.t, (tr.u_ff - first.u_ff) * 1e3, color=f"C{i}", lw=0.9, label=label)
+    looks = style.for_labels(trials, styles)
+    for label, tr in trials.items():
+        look = style.no_marker(looks[label])
+        au.plot(tr.t, tr.u_ff, lw=0.9, label=label, **look)
+        ad.plot(tr.t, (tr.u_ff - first.u_ff) * 1e3, lw=0.9, label=label, **look)
     au.set_ylabel("feedforward $u_f$ (V)")
     ad.set_ylabel(f"$u_f$ minus {next(iter(trials))} (mV)")
     ad.set_xlabel("time (s)")
@@ -212,15 +248,20 @@ def sweep_figure(
     *,
     xlabel: str,
     ylabel: str,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
-    """One metric of each method against a swept parameter (log y axis)."""
+    """One metric of each method against a swept parameter (log y axis).
+
+    Each method's line and markers in its style, as :func:`comparison_error_figure`.
+    """
     fig = Figure(figsize=(6.5, 3.6), layout="constrained")
     ax = fig.subplots()
-    for i, (label, vals) in enumerate(values.items()):
+    looks = style.for_labels(values, styles)
+    for label, vals in values.items():
         v = np.asarray(vals, dtype=float)
         if not np.all(np.isfinite(v)):
             raise ValueError(f"values[{label!r}] must be finite to be plotted")
-        ax.semilogy(levels, v, "o-", color=f"C{i}", label=label)
+        ax.semilogy(levels, v, label=label, **looks[label])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, which="both")
@@ -236,7 +277,7 @@ def performance_figure(bench: Mapping) -> Figure:
     fig = Figure(figsize=(9, 3.8), layout="constrained")
     at, ai = fig.subplots(1, 2)
     rows = bench["trial_rows"]
-    for key, label, style in [
+    for key, label, fmt in [
         ("wafer_lib_s", "wafer_lib (StageA.run)", "o-"),
         ("floor_s", "hand-written numba loop (floor)", "s--"),
         ("python_s", "plain Python loop", "^-"),
@@ -245,19 +286,19 @@ def performance_figure(bench: Mapping) -> Figure:
         pts = [(r["N"], r[key]) for r in rows if r[key] is not None]
         if pts:
             x, y = zip(*pts, strict=True)
-            at.loglog(x, y, style, label=label)
+            at.loglog(x, y, fmt, label=label)
     at.set_xlabel("samples N")
     at.set_ylabel("one trial (s)")
     at.set_title("closed-loop trial with force ripple", fontsize=9)
     rows = bench["ilc_rows"]
-    for key, label, style in [
+    for key, label, fmt in [
         ("structured_s", "Riccati (wafer_lib)", "o-"),
         ("dense_s", "dense lifted solve", "s-"),
     ]:
         pts = [(r["N"], r[key]) for r in rows if r[key] is not None]
         if pts:
             x, y = zip(*pts, strict=True)
-            ai.loglog(x, y, style, label=label)
+            ai.loglog(x, y, fmt, label=label)
     ai.set_xlabel("samples N")
     ai.set_ylabel("one norm-optimal update (s)")
     ai.set_title("ILC learning update", fontsize=9)

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from numpy.typing import ArrayLike, NDArray
 
-from wafer_lib.figures import diagrams
+from wafer_lib.figures import diagrams, style
 from wafer_lib.models.spec_b import EPSILON_DB
 
 __all__ = [
@@ -60,17 +60,18 @@ def plant_frf_figure(
     Pm = np.asarray(P_measured)
     fig = Figure(figsize=(8, 5.5), layout="constrained")
     am, ap = fig.subplots(2, 1, sharex=True)
-    am.semilogx(fr, _db(Pm), ".", ms=1.5, color="C0", label="measured FRF (closed loop)")
+    measured, truth = style.points("measured"), style.line("true_plant")
+    am.semilogx(fr, _db(Pm), ms=1.5, label="measured FRF (closed loop)", **measured)
     ph_m = _phase_deg(Pm)
     if P_reference is not None:
         fref = fr if f_reference is None else np.asarray(f_reference, dtype=float)
         Pr = np.asarray(P_reference)
         ph_r = _phase_deg(Pr)
         ph_m = anchored_phase_deg(fr, Pm, fref, ph_r, anchor_hz)
-    ap.semilogx(fr, ph_m, ".", ms=1.5, color="C0")
+    ap.semilogx(fr, ph_m, ms=1.5, **measured)
     if P_reference is not None:
-        am.semilogx(fref, _db(Pr), "-", lw=1.0, color="C3", label="true plant (simulation)")
-        ap.semilogx(fref, ph_r, "-", lw=1.0, color="C3")
+        am.semilogx(fref, _db(Pr), lw=1.0, label="true plant (simulation)", **truth)
+        ap.semilogx(fref, ph_r, lw=1.0, **truth)
     am.set_ylabel("|P| (dB re 1 m/N)")
     ap.set_ylabel("phase (deg)")
     ap.set_xlabel("frequency (Hz)")
@@ -139,8 +140,9 @@ def parameter_convergence_figure(
     ak = fig.add_subplot(gs[1, 0])
     af = fig.add_subplot(gs[1, 1])
     n_notch = sum(1 for n in names if n.startswith("wz"))
+    # the parameters are not methods: variant colours of wafer_lib.figures.style
     for k in range(1, n_notch + 1):
-        c = f"C{k - 1}"
+        c = style.series(k - 1)["color"]
         an.plot(
             i, R[:, names.index(f"wz{k}")] / _TWO_PI, "-o", ms=3, color=c, label=f"$f_{{z,{k}}}$"
         )
@@ -150,10 +152,11 @@ def parameter_convergence_figure(
     an.set_yscale("log")
     an.set_ylabel("notch frequency (Hz)")
     an.legend(ncol=5, fontsize=7)
-    ak.plot(i, R[:, names.index("kp")], "-o", ms=3, color="C0")
+    ak.plot(i, R[:, names.index("kp")], "-o", ms=3, color=style.series(0)["color"])
     ak.set_ylabel("$k_p$ (N/m)")
-    af.plot(i, R[:, names.index("wd")] / _TWO_PI, "-o", ms=3, color="C1", label="$f_d$")
-    af.plot(i, R[:, names.index("wi")] / _TWO_PI, "-s", ms=3, color="C2", label="$f_i$")
+    c_d, c_i = style.series(1)["color"], style.series(2)["color"]
+    af.plot(i, R[:, names.index("wd")] / _TWO_PI, "-o", ms=3, color=c_d, label="$f_d$")
+    af.plot(i, R[:, names.index("wi")] / _TWO_PI, "-s", ms=3, color=c_i, label="$f_i$")
     af.set_ylabel("PID frequency (Hz)")
     af.legend(fontsize=8)
     for ax in (an, ak, af):
@@ -165,18 +168,27 @@ def parameter_convergence_figure(
     return fig
 
 
-def controller_bode_figure(f: ArrayLike, controllers: Mapping[str, ArrayLike]) -> Figure:
+def controller_bode_figure(
+    f: ArrayLike,
+    controllers: Mapping[str, ArrayLike],
+    *,
+    styles: Mapping[str, str] | None = None,
+) -> Figure:
     """Fig 6: Bode diagram of the controllers, e.g. ``{"i = 0": C0, "i = 5": C5}``.
 
-    Axes 0 magnitude (dB re 1 N/m), axes 1 phase (deg); one line per entry, in order.
+    Axes 0 magnitude (dB re 1 N/m), axes 1 phase (deg); one line per entry, in order, each in
+    its style (``styles``: label -> :mod:`wafer_lib.figures.style` key; other labels as in
+    paper B's :data:`~wafer_lib.figures.style.LABELS`, then the variant styles).
     """
     fr = np.asarray(f, dtype=float)
     fig = Figure(figsize=(8, 5.5), layout="constrained")
     am, ap = fig.subplots(2, 1, sharex=True)
-    for k, (label, C) in enumerate(controllers.items()):
+    looks = style.for_labels(controllers, styles, context="b")
+    for label, C in controllers.items():
         Cv = np.asarray(C)
-        am.semilogx(fr, _db(Cv), color=f"C{k}", lw=1.1, label=label)
-        ap.semilogx(fr, _phase_deg(Cv), color=f"C{k}", lw=1.1)
+        look = style.no_marker(looks[label])
+        am.semilogx(fr, _db(Cv), lw=1.1, label=label, **look)
+        ap.semilogx(fr, _phase_deg(Cv), lw=1.1, **look)
     am.set_ylabel("$|C_{fb}|$ (dB re 1 N/m)")
     ap.set_ylabel("phase (deg)")
     ap.set_xlabel("frequency (Hz)")
@@ -192,20 +204,25 @@ def sensitivity_figure(
     bound_db: ArrayLike,
     epsilon_db: float = 0.5,
     title: str = "",
+    *,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
     """Fig 7: |S| (dB) on the FRF grid per controller, with S_b (solid) and S_b + eps (dashed).
 
     Lines of ``fig.axes[0]``: one per entry of ``sensitivities`` in order, then S_b, then
-    S_b + eps.
+    S_b + eps. Each controller in its style (``styles``: label ->
+    :mod:`wafer_lib.figures.style` key; other labels as in paper B's
+    :data:`~wafer_lib.figures.style.LABELS`, then the variant styles); the bounds in black.
     """
     fr = np.asarray(f, dtype=float)
     b = np.asarray(bound_db, dtype=float)
     fig = Figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
-    for k, (label, S) in enumerate(sensitivities.items()):
-        ax.semilogx(fr, _db(np.asarray(S)), color=f"C{k}", lw=1.0, label=label)
-    ax.semilogx(fr, b, color="k", lw=1.2, label="$S_b$")
-    ax.semilogx(fr, b + epsilon_db, color="k", ls="--", lw=1.0, label=r"$S_b + \epsilon$")
+    looks = style.for_labels(sensitivities, styles, context="b")
+    for label, S in sensitivities.items():
+        ax.semilogx(fr, _db(np.asarray(S)), lw=1.0, label=label, **style.no_marker(looks[label]))
+    ax.semilogx(fr, b, lw=1.2, label="$S_b$", **style.line("bound"))
+    ax.semilogx(fr, b + epsilon_db, lw=1.0, label=r"$S_b + \epsilon$", **style.line("tolerance"))
     ax.set_ylim(-60, 15)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("|S| (dB)")
@@ -224,6 +241,8 @@ def sensitivity_comparison_figure(
     epsilon_db: float = 0.5,
     g_history: Mapping[str, ArrayLike] | None = None,
     psi_db: float = 1.0,
+    *,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
     """Fig 8: |S| after IFT without constraint and after constrained IFT, with S_b, S_b + eps.
 
@@ -241,6 +260,10 @@ def sensitivity_comparison_figure(
         (``fig.axes[1]``, one line per entry in order, then the eps and psi levels).
     psi_db : float
         Level drawn in the g panel.
+    styles : mapping of label to str, optional
+        :mod:`wafer_lib.figures.style` key per label of the runs (both panels); other labels
+        as in paper B's :data:`~wafer_lib.figures.style.LABELS` ("IFT (no constraint)": plain
+        IFT, "constrained IFT"), then the variant styles.
 
     Lines of ``fig.axes[0]``: the unconstrained run(s) in order, constrained, S_b, S_b + eps.
     """
@@ -250,7 +273,7 @@ def sensitivity_comparison_figure(
         else {"IFT (no constraint)": S_unconstrained}
     )
     curves = {**unc, "constrained IFT": S_constrained}
-    fig = sensitivity_figure(f, curves, bound_db, epsilon_db)
+    fig = sensitivity_figure(f, curves, bound_db, epsilon_db, styles=styles)
     if g_history is None:
         return fig
     fig.set_size_inches(8, 7)
@@ -262,11 +285,12 @@ def sensitivity_comparison_figure(
         ag = fig.add_subplot(new_gs[1])
     else:  # pragma: no cover - matplotlib always has a gridspec for subplots()
         ag = fig.add_subplot(2, 1, 2)
-    for k, (label, g) in enumerate(g_history.items()):
+    looks = style.for_labels(g_history, styles, context="b")
+    for label, g in g_history.items():
         gv = np.asarray(g, dtype=float)
-        ag.plot(np.arange(gv.size), gv, "o-", color=f"C{k}", ms=4, lw=1.0, label=label)
-    ag.axhline(epsilon_db, color="k", ls="--", lw=1.0, label=r"$\epsilon$")
-    ag.axhline(psi_db, color="k", ls=":", lw=1.0, label=r"$\psi$")
+        ag.plot(np.arange(gv.size), gv, ms=4, lw=1.0, label=label, **looks[label])
+    ag.axhline(epsilon_db, lw=1.0, label=r"$\epsilon$", **style.line("tolerance"))
+    ag.axhline(psi_db, lw=1.0, label=r"$\psi$", **style.line("limit"))
     ag.set_xlabel("iteration i (applied controllers)")
     ag.set_ylabel("predicted g (dB)")
     ag.legend(fontsize=8)
@@ -275,7 +299,11 @@ def sensitivity_comparison_figure(
 
 
 def nyquist_figure(
-    loops: Mapping[str, ArrayLike], margin_db: float = 9.5, zoom: float = 3.0
+    loops: Mapping[str, ArrayLike],
+    margin_db: float = 9.5,
+    zoom: float = 3.0,
+    *,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
     """Fig 9: Nyquist plots of L = P_hat C with the modulus-margin disk around -1.
 
@@ -288,6 +316,10 @@ def nyquist_figure(
         paper's "10 dB ... radius 0.32").
     zoom : float
         Half-width of the view around the origin.
+    styles : mapping of label to str, optional
+        :mod:`wafer_lib.figures.style` key per label (e.g. ``{"i = 0": "before", "i = 5":
+        "after"}``); other labels are looked up in paper B's
+        :data:`~wafer_lib.figures.style.LABELS`, then take the variant styles.
 
     Lines of ``fig.axes[0]``: one per loop (positive frequencies); ``fig.axes[0].patches[0]``
     is the disk.
@@ -295,10 +327,13 @@ def nyquist_figure(
     fig = Figure(figsize=(6, 6), layout="constrained")
     ax = fig.subplots()
     radius = 10.0 ** (-margin_db / 20.0)
-    for k, (label, L) in enumerate(loops.items()):
+    looks = style.for_labels(loops, styles, context="b")
+    for label, L in loops.items():
         Lv = np.asarray(L)
-        ax.plot(Lv.real, Lv.imag, color=f"C{k}", lw=1.0, label=label)
-    ax.add_patch(Circle((-1.0, 0.0), radius, color="C3", alpha=0.25, label=f"|S| = {margin_db} dB"))
+        ax.plot(Lv.real, Lv.imag, lw=1.0, label=label, **style.no_marker(looks[label]))
+    disk = Circle((-1.0, 0.0), radius, color=style.PALETTE["black"], alpha=0.15, lw=0)
+    disk.set_label(f"|S| = {margin_db} dB")
+    ax.add_patch(disk)
     ax.plot([-1.0], [0.0], "k+", ms=10)
     ax.set_xlim(-zoom, zoom)
     ax.set_ylim(-zoom, zoom)
@@ -318,6 +353,8 @@ def time_domain_figure(
     psd: Mapping[str, tuple[ArrayLike, ArrayLike]],
     acceleration: ArrayLike | None = None,
     scan_window: tuple[float, float] | None = None,
+    *,
+    styles: Mapping[str, str] | None = None,
 ) -> Figure:
     """Fig 10: errors before/after, their M_A and M_SD (Eq 4), and the cumulative PSD.
 
@@ -333,32 +370,36 @@ def time_domain_figure(
         Set-point acceleration, scaled to the error axis and dashed.
     scan_window : (t0, t1), optional
         Scanning interval, shaded grey.
+    styles : mapping of label to str, optional
+        :mod:`wafer_lib.figures.style` key per label (e.g. ``{"i = 0": "before", "i = 5":
+        "after"}``); other labels are looked up in paper B's
+        :data:`~wafer_lib.figures.style.LABELS`, then take the variant styles.
 
-    Axes: 0 errors, 1 M_A (solid) and M_SD (dashed), 2 cumulative PSD.
+    Axes: 0 errors, 1 M_A (solid) and M_SD (dashed), in each run's colour with its markers,
+    2 cumulative PSD.
     """
     tv = np.asarray(t, dtype=float)
     fig = Figure(figsize=(9, 8), layout="constrained")
     a0, a1, a2 = fig.subplots(3, 1)
-    for k, (label, e) in enumerate(errors.items()):
-        a0.plot(tv * 1e3, np.asarray(e) * 1e9, color=f"C{k}", lw=0.8, label=label)
-        a1.plot(
-            tv * 1e3, np.asarray(ma[label]) * 1e9, color=f"C{k}", lw=1.0, label=f"$M_A$ {label}"
-        )
-        a1.plot(
-            tv * 1e3,
-            np.asarray(msd[label]) * 1e9,
-            color=f"C{k}",
-            ls="--",
-            lw=1.0,
-            label=f"$M_{{SD}}$ {label}",
-        )
+    looks = style.for_labels(errors, styles, context="b")
+    for label, e in errors.items():
+        look = style.no_marker(looks[label])
+        a0.plot(tv * 1e3, np.asarray(e) * 1e9, lw=0.8, label=label, **look)
+        # M_A solid and M_SD dashed (the caption's code), the run told by colour and marker
+        filtered = style.marked(looks[label], tv.size)
+        a1.plot(tv * 1e3, np.asarray(ma[label]) * 1e9, lw=1.0, label=f"$M_A$ {label}",
+                **{**filtered, "linestyle": "-"})  # fmt: skip
+        a1.plot(tv * 1e3, np.asarray(msd[label]) * 1e9, lw=1.0, label=f"$M_{{SD}}$ {label}",
+                **{**filtered, "linestyle": "--"})  # fmt: skip
         fk, ck = psd[label]
-        a2.semilogx(np.asarray(fk)[1:], np.asarray(ck)[1:] * 1e18, color=f"C{k}", label=label)
+        a2.semilogx(np.asarray(fk)[1:], np.asarray(ck)[1:] * 1e18, label=label, **look)
     if acceleration is not None:
         acc = np.asarray(acceleration, dtype=float)
         top = max(float(np.max(np.abs(np.asarray(e)))) for e in errors.values()) * 1e9
         scale = top / max(float(np.max(np.abs(acc))), 1e-300)
-        a0.plot(tv * 1e3, acc * scale, "k--", lw=0.8, label="acceleration (scaled)")
+        a0.plot(
+            tv * 1e3, acc * scale, lw=0.8, label="acceleration (scaled)", **style.line("setpoint")
+        )
     if scan_window is not None:
         for ax in (a0, a1):
             ax.axvspan(scan_window[0] * 1e3, scan_window[1] * 1e3, color="0.85", zorder=0)
@@ -398,6 +439,10 @@ def constrained_ift_figures(run: Any) -> dict[str, Figure]:
     con, unc, full = run.constrained_run.result, run.plain_run.result, run.plain_full.result
     label_full = f"plain IFT, paper's full steps (i = {run.i_full})"
     label_unc = f"plain IFT, {run.settings.step_rule} (i = {run.i_unc})"
+    after_label = f"i = {ic}"
+    # explicit keys of wafer_lib.figures.style: before / after tuning, plain / constrained IFT
+    looks = {before_label: "before", after_label: "after", f"{after_label} (constrained)": "after"}
+    runs = {label_full: "ift_plain_full", label_unc: "ift_plain", "constrained IFT": "cift"}
     S_after = run.S_after
     compare = sensitivity_comparison_figure(
         f,
@@ -407,6 +452,7 @@ def constrained_ift_figures(run: Any) -> dict[str, Figure]:
         EPSILON_DB,
         g_history={label_full: full.g_db, label_unc: unc.g_db, "constrained IFT": con.g_db},
         psi_db=run.cift_settings.psi_db,
+        styles=runs,
     )
     ex = run.exposure
     return {
@@ -417,17 +463,18 @@ def constrained_ift_figures(run: Any) -> dict[str, Figure]:
             run.main.result.rho, run.main.result.names, 5
         ),
         "fig_cift_controller": controller_bode_figure(
-            f, {before_label: run.C_before, f"i = {ic}": run.C_after}
+            f, {before_label: run.C_before, after_label: run.C_after}, styles=looks
         ),
         "fig_cift_sens": sensitivity_figure(
             f,
-            {before_label: run.S_before, f"i = {ic} (constrained)": S_after},
+            {before_label: run.S_before, f"{after_label} (constrained)": S_after},
             bound,
             EPSILON_DB,
+            styles=looks,
         ),
         "fig_cift_compare": compare,
         "fig_cift_nyquist": nyquist_figure(
-            {before_label: P * run.C_before, f"i = {ic}": P * run.C_after}
+            {before_label: P * run.C_before, after_label: P * run.C_after}, styles=looks
         ),
         "fig_cift_time": time_domain_figure(
             run.t_window,
@@ -437,6 +484,7 @@ def constrained_ift_figures(run: Any) -> dict[str, Figure]:
             {k: (run.psd_f, c) for k, c in run.psd.items()},
             acceleration=run.acceleration,
             scan_window=tuple(run.scan_window),
+            styles=looks,
         ),
     }
 

@@ -50,7 +50,16 @@ from wafer_lib import _checks
 from wafer_lib.models.data import OnlineLaw, Trial
 from wafer_lib.models.trajectory import Trajectory
 
-__all__ = ["SampledLoop", "simulate_loop"]
+__all__ = ["LoopDivergedError", "SampledLoop", "simulate_loop"]
+
+
+class LoopDivergedError(FloatingPointError, ValueError):
+    """A trial diverged: its signals became non-finite (or, for a machine, implausibly large).
+
+    Both a :class:`FloatingPointError` (the arithmetic ran away) and a :class:`ValueError`
+    (the inputs, a feedforward or a controller, were bad for this machine), so that either
+    ``except`` catches it.
+    """
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,13 @@ def simulate_loop(
         The recorded signals; the loop starts at rest with zero states. With a law,
         ``u_ff`` is the law's output, ``law_record`` has shape (N, law.record) and
         ``law_state`` is the law's state after the last sample.
+
+    Raises
+    ------
+    ValueError
+        If a signal is non-finite or the lengths differ (naming the signal).
+    LoopDivergedError
+        If the output became non-finite (naming the first such sample).
     """
     r = _checks.finite_array("reference", reference.position)
     u_ff = _checks.finite_array("feedforward", feedforward)
@@ -120,7 +136,7 @@ def simulate_loop(
         y, e, u_fb, u_ff, rec, state = _run_kernel_law(loop, r, u_ff, n, f, law)
     bad = ~np.isfinite(y)
     if bad.any():
-        raise FloatingPointError(
+        raise LoopDivergedError(
             f"the closed loop diverged: output non-finite from sample {np.flatnonzero(bad)[0]}"
         )
     return Trial(

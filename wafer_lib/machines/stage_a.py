@@ -52,13 +52,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wafer_lib import _checks
-from wafer_lib.machines.loop import SampledLoop, simulate_loop
+from wafer_lib.machines.loop import LoopDivergedError, SampledLoop, simulate_loop
 from wafer_lib.models.data import OnlineLaw, Trial
 from wafer_lib.models.nominal_a import DAMPING, GAIN, MAGNET_PITCH, MASS, TS, rigid_body_matrices
 from wafer_lib.models.pid import PIDParams, pid_discrete
 from wafer_lib.models.trajectory import Trajectory
 
 __all__ = [
+    "DIVERGENCE_BOUND_M",
+    "LoopDivergedError",
     "RippleParams",
     "StageAParams",
     "StageA",
@@ -66,6 +68,15 @@ __all__ = [
     "comparison_machine",
     "quiet",
 ]
+
+#: An error beyond this many metres means the trial diverged, and :meth:`StageA.run` raises:
+#: 1 m is far beyond any physical stroke (a wafer stage travels a few tenths of a metre;
+#: paper A's scan covers 0.08 m), so no real trial can report it. It is also about 3,800
+#: times the largest error of any trial the book runs (0.26 mm, in the ILC chapter's
+#: learning runs before :data:`wafer_lib.methods.ilc.DIVERGENCE_FACTOR` stops them; the
+#: P-type run that is driven into divergence peaks at 0.079 mm), so the learning laws'
+#: own divergence detection always acts first.
+DIVERGENCE_BOUND_M: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -184,14 +195,31 @@ class StageA:
         -------
         Trial
             Time, reference, measured output, error, feedback and feedforward effort.
+
+        Raises
+        ------
+        ValueError
+            Before the trial: if ``reference.Ts`` differs from the machine's, ``feedforward``
+            is not N finite values (naming the first non-finite one) or ``seed`` is not an
+            integer.
+        LoopDivergedError
+            After the trial (a ``ValueError`` and a ``FloatingPointError``): if it diverged,
+            its signals non-finite or its error beyond :data:`DIVERGENCE_BOUND_M`; the
+            message names the seed and what to check (the feedforward, the controller).
         """
         if not np.isclose(reference.Ts, self.Ts, rtol=1e-12, atol=0.0):
             raise ValueError(
                 f"reference.Ts must equal the machine's Ts={self.Ts}, got {reference.Ts!r}"
             )
         n = reference.n
-        # simulate_loop validates the feedforward (finite, length N) and names it.
-        u_ff = np.zeros(n) if feedforward is None else feedforward
+        if feedforward is None:
+            u_ff = np.zeros(n)
+        else:
+            u_ff = _checks.finite_array("feedforward", feedforward)
+            if u_ff.size != n:
+                raise ValueError(
+                    f"feedforward must have the reference's N = {n} samples, got {u_ff.size}"
+                )
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         rng = np.random.default_rng(seed)
@@ -200,7 +228,15 @@ class StageA:
         p = self._params
         noise = p.noise_std * rng.standard_normal(n) if p.noise_std > 0 else np.zeros(n)
         force = p.disturbance_std * rng.standard_normal(n) if p.disturbance_std > 0 else np.zeros(n)
-        return simulate_loop(self._loop, reference, u_ff, noise, force, law=online_law)
+        try:
+            trial = simulate_loop(self._loop, reference, u_ff, noise, force, law=online_law)
+        except LoopDivergedError as exc:
+            raise LoopDivergedError(
+                f"StageA.run (seed {seed}): the trial diverged ({exc}); "
+                + _divergence_advice(u_ff, online_law)
+            ) from None
+        _check_not_diverged(trial, seed, online_law)
+        return trial
 
 
 def comparison_machine() -> StageAParams:
@@ -287,6 +323,50 @@ def ripple_force(ripple: RippleParams, position: NDArray, voltage: NDArray) -> N
     ):
         total = total + a * np.cos(k * w * y) + b * np.sin(k * w * y)
     return u * total if ripple.current_dependent else total
+
+
+def _check_not_diverged(trial: Trial, seed: int, online_law: OnlineLaw | None) -> None:
+    """Raise LoopDivergedError if the trial's signals are non-finite or its error too large.
+
+    The error is finite when the output is (simulate_loop checks it), so its extremes against
+    the bound cover it; the efforts are checked through their sums (one pass each, no
+    temporary array: a trial of 10^6 samples costs about a millisecond more). The fixed
+    feedforward was checked before the trial; an online law's output is checked here.
+    """
+    e = trial.error
+    bound = DIVERGENCE_BOUND_M
+    ok = e.size == 0 or bool(e.min() >= -bound and e.max() <= bound)  # False for NaN too
+    ok = ok and bool(np.isfinite(trial.u_fb.sum()))
+    if online_law is not None:
+        ok = ok and bool(np.isfinite(trial.u_ff.sum()))
+    if ok:
+        return
+    bad = [k for k in ("error", "u_fb", "u_ff") if not np.isfinite(getattr(trial, k)).all()]
+    peak = float(np.max(np.abs(e)))
+    if bad:
+        what = f"non-finite {', '.join(bad)}"
+    elif peak > bound:
+        k = int(np.argmax(np.abs(e)))
+        what = (
+            f"|error| reached {peak:.3g} m at sample {k} (t = {trial.t[k]:.4g} s), beyond "
+            f"DIVERGENCE_BOUND_M = {bound:g} m, far beyond any stroke of the stage"
+        )
+    else:
+        what = "the control effort summed beyond the range of floating-point numbers"
+    raise LoopDivergedError(
+        f"StageA.run (seed {seed}): the trial diverged: {what}; "
+        + _divergence_advice(trial.u_ff, online_law)
+    )
+
+
+def _divergence_advice(u_ff: NDArray, online_law: OnlineLaw | None) -> str:
+    finite = u_ff[np.isfinite(u_ff)]
+    peak = f"{float(np.max(np.abs(finite))):.3g} V" if finite.size else "non-finite"
+    law = " and the online law's gains" if online_law is not None else ""
+    return (
+        f"check the feedforward (max |u_f| = {peak}; a learning or tuning run that diverged "
+        f"upstream?), that the feedback controller stabilises this machine{law}"
+    )
 
 
 def _build_loop(p: StageAParams, controller: PIDParams) -> SampledLoop:

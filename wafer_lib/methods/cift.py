@@ -222,12 +222,18 @@ class CIFTResult:
 def sensitivity_db(P: ArrayLike, C: ArrayLike) -> NDArray[np.float64]:
     """Return 20 log10 |1 / (1 + P C)| (dB), broadcasting P (F,) against C (..., F), Eq (11).
 
+    Raises
+    ------
+    ValueError
+        If ``P`` or ``C`` holds a non-finite value (a measured FRF with NaN lines, a
+        controller FRF evaluated at a pole), naming the argument, the value and its index.
+
     Examples
     --------
     >>> float(sensitivity_db([1.0], [1.0])[0]).__round__(3)
     -6.021
     """
-    L = np.asarray(P) * np.asarray(C)
+    L = _finite_values("P", P) * _finite_values("C", C)
     return -20.0 * np.log10(np.abs(1.0 + L))
 
 
@@ -248,6 +254,13 @@ def constraint_g_db(P: ArrayLike, C: ArrayLike, bound_db: ArrayLike) -> NDArray[
     ndarray, shape () or (K,)
         g in dB; g <= 0 means the bound is met on the grid.
 
+    Raises
+    ------
+    ValueError
+        If ``P``, ``C`` or ``bound_db`` holds a non-finite value (a NaN line of the
+        measured FRF would otherwise be skipped by the maximum, or make g NaN), naming the
+        argument, the value and its index.
+
     Notes
     -----
     .. math::
@@ -260,7 +273,7 @@ def constraint_g_db(P: ArrayLike, C: ArrayLike, bound_db: ArrayLike) -> NDArray[
     >>> round(float(constraint_g_db([1.0, 3.0], [1.0, 1.0], [0.0, -20.0])), 3)
     7.959
     """
-    b = np.asarray(bound_db, dtype=float)
+    b = _finite_values("bound_db", bound_db, real=True)
     return np.max(sensitivity_db(P, C) - b, axis=-1)
 
 
@@ -274,13 +287,20 @@ def penalty_cost(g_db: ArrayLike, alpha: float) -> NDArray[np.float64]:
     alpha : float
         Weight, in the units of J per dB^2 (:attr:`CIFTSettings.alpha_si` for J in m^2).
 
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is not a finite number > 0, or ``g_db`` holds a non-finite value: NaN
+        is not "constraint met" (``phi(NaN) = 0`` would make its penalty 0), and an infinite
+        g (no valid controller) has no finite penalty.
+
     Examples
     --------
     >>> penalty_cost([-1.0, 0.0, 2.0], 10.0).tolist()
     [0.0, 0.0, 20.0]
     """
     a = _checks.positive("alpha", alpha)
-    g = np.asarray(g_db, dtype=float)
+    g = _finite_values("g_db", g_db, real=True)
     return a * 0.5 * np.where(g > 0.0, g * g, 0.0)
 
 
@@ -513,12 +533,20 @@ def nyquist_crossings(L: ArrayLike) -> int:
         or outside the unit circle, closed-loop stability is the same for two loops with the
         same count; a change by one means a pair of closed-loop poles left the unit disk.
 
+    Raises
+    ------
+    ValueError
+        If ``L`` is not 1-dimensional or holds a non-finite value (a NaN line has no sign,
+        so a crossing there would go uncounted), naming the value and its index.
+
     Examples
     --------
     >>> nyquist_crossings([-2 + 1j, -2 - 1j, -0.5 - 1j, -0.5 + 1j])
     1
     """
-    Lc = np.asarray(L, dtype=complex)
+    Lc = _finite_values("L", L).astype(complex, copy=False)
+    if Lc.ndim != 1:
+        raise ValueError(f"L must be 1-dimensional (one FRF on a grid), got shape {Lc.shape}")
     im, re = Lc.imag, Lc.real
     i = np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0)
     w = im[i] / (im[i] - im[i + 1])
@@ -633,6 +661,8 @@ def run_constrained_ift(
     seed: int = 0,
     estimate_fn: Callable[..., Any] | None = None,
     bound_db: ArrayLike | None = None,
+    *,
+    T: float | None = None,
 ) -> CIFTResult:
     """Run (constrained) IFT on a machine; no unsafe controller is ever applied.
 
@@ -664,6 +694,9 @@ def run_constrained_ift(
         The sensitivity bound S_b (dB) on ``frf.f``; paper B's
         :func:`wafer_lib.models.spec_b.sensitivity_bound_db` if omitted (give it for another
         plant).
+    T : float, optional
+        Sampling time of the controller (s); None (default) reads ``controller.T`` (or
+        ``controller.Ts``). It sets the FRF's Nyquist limit and the discrete controller FRFs.
 
     Returns
     -------
@@ -674,9 +707,11 @@ def run_constrained_ift(
     Raises
     ------
     ValueError
-        For bad settings, a bad ``frf`` (non-finite P or f, f not strictly increasing in
-        (0, 1/(2T)), empty), a ``bound_db`` not matching ``frf.f``, or (constrained) if rho0 is
-        predicted unstable or has g > psi.
+        For bad settings, a bad ``frf`` (a non-finite line of P or f, named with its index
+        and frequency; f not strictly increasing in (0, 1/(2T)), empty), a ``bound_db`` not
+        matching ``frf.f`` or non-finite, no sampling time (neither ``T`` nor
+        ``controller.T``/``controller.Ts``), a controller FRF at rho0 that is not finite on
+        ``frf.f``, or (constrained) if rho0 is predicted unstable or has g > psi.
     """
     s = CIFTSettings() if settings is None else settings
     if not isinstance(s, CIFTSettings):
@@ -689,20 +724,28 @@ def run_constrained_ift(
 
         estimate_fn = ift.ift_estimate
     r0 = _checks.finite_array("rho0", rho0)
-    f, P = _checked_frf(frf, _sampling_time(controller))
+    ts = _sampling_time(controller, T)
+    f, P = _checked_frf(frf, ts)
     if bound_db is None:
         bound = sensitivity_bound_db(f)
     else:
         bound = _checks.finite_array("bound_db", bound_db)
         if bound.shape != f.shape:
             raise ValueError(f"bound_db must have the shape of frf.f {f.shape}, got {bound.shape}")
-    frfs = _controller_frfs(controller, f)
-    n_ref = nyquist_crossings(P * frfs(r0[None, :])[0])
+    frfs = _controller_frfs(controller, f, ts)
+    C0 = frfs(r0[None, :])[0]
+    if not np.all(np.isfinite(C0)):
+        k = int(np.flatnonzero(~np.isfinite(C0))[0])
+        raise ValueError(
+            f"the controller FRF at rho0 must be finite on frf.f, got {complex(C0[k])!r} at "
+            f"f = {f[k]:g} Hz (index {k}): check the controller's frf"
+        )
+    n_ref = nyquist_crossings(P * C0)
 
     def evaluate(rho: NDArray) -> tuple[float, bool]:
         try:
             C = frfs(rho[None, :])[0]
-            poles_ok = _poles_ok(controller, rho)
+            poles_ok = _poles_ok(controller, rho, ts)
         except ValueError:
             return math.inf, False
         stable = poles_ok and nyquist_crossings(P * C) == n_ref
@@ -810,8 +853,42 @@ def _clipped_step(
     return gam * clip * full, clip
 
 
-def _sampling_time(controller: Any) -> float:
-    return float(getattr(controller, "T", getattr(controller, "Ts", 1e-4)))
+def _sampling_time(controller: Any, T: float | None = None) -> float:
+    """The controller's sampling time: ``T`` if given, else ``controller.T`` or ``.Ts``."""
+    own = getattr(controller, "T", getattr(controller, "Ts", None))
+    if T is not None:
+        ts = _checks.positive("T", T)
+        if own is not None and not math.isclose(float(own), ts, rel_tol=1e-12):
+            raise ValueError(
+                f"T must equal the controller's own sampling time {float(own)!r} s, got {T!r}"
+            )
+        return ts
+    if own is None:
+        raise ValueError(
+            f"controller must state its sampling time as .T or .Ts (s), or the caller must "
+            f"pass T=...; got a {type(controller).__name__} with neither"
+        )
+    return _checks.positive("controller's sampling time (.T or .Ts)", own)
+
+
+def _finite_values(name: str, value: ArrayLike, *, real: bool = False) -> NDArray:
+    """``value`` as an array (float if ``real``) if every entry is finite, else raise naming it."""
+    try:
+        arr = np.asarray(value, dtype=float) if real else np.asarray(value)
+        if arr.dtype.kind not in "biufc":
+            arr = arr.astype(complex)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of numbers, got {value!r}") from exc
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        flat = int(np.flatnonzero(bad)[0])
+        idx = np.unravel_index(flat, arr.shape)
+        where = idx[0] if arr.ndim == 1 else tuple(int(i) for i in idx)
+        raise ValueError(
+            f"{name} must contain only finite values, got {arr[idx].item()!r} at index "
+            f"{where} ({int(bad.sum())} non-finite entries)"
+        )
+    return arr
 
 
 def _checked_frf(frf: Any, T: float) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
@@ -825,8 +902,16 @@ def _checked_frf(frf: Any, T: float) -> tuple[NDArray[np.float64], NDArray[np.co
         raise ValueError(f"frf.f must be a non-empty 1-d array, got shape {f.shape}")
     if P.shape != f.shape:
         raise ValueError(f"frf.P must have the shape of frf.f {f.shape}, got {P.shape}")
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(P))):
-        raise ValueError("frf.f and frf.P must be finite (no nan or inf in the measured FRF)")
+    for name, arr in (("frf.f", f), ("frf.P", P)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            at = f"f = {f[k]:g} Hz, " if name == "frf.P" and np.isfinite(f[k]) else ""
+            raise ValueError(
+                f"{name} must be finite on every line of the measured FRF, got "
+                f"{arr[k].item()!r} at {at}index {k} ({int(bad.sum())} non-finite lines): "
+                "drop or re-measure those lines"
+            )
     nyq = 0.5 / T
     if not (f[0] > 0.0 and f[-1] < nyq and np.all(np.diff(f) > 0.0)):
         raise ValueError(
@@ -840,12 +925,11 @@ def _iteration_seed(seed: int, i: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(i)]).generate_state(1)[0])
 
 
-def _controller_frfs(controller: Any, f: NDArray) -> Callable[[NDArray], NDArray]:
-    """Batch controller FRF on grid f: rhos (K, m) -> (K, F)."""
+def _controller_frfs(controller: Any, f: NDArray, T: float) -> Callable[[NDArray], NDArray]:
+    """Batch controller FRF on grid f at sampling time T: rhos (K, m) -> (K, F)."""
     if isinstance(controller, NotchPIDParams):
-        return lambda R: notch_pid_frfs(R, f, controller)
+        return lambda R: notch_pid_frfs(R, f, controller, T)
     base = getattr(controller, "base", None)
-    T = float(getattr(controller, "T", getattr(controller, "Ts", 1e-4)))
     if isinstance(base, NotchPIDParams):
         return lambda R: notch_pid_frfs(R, f, base, T)
     if hasattr(controller, "frf"):
@@ -855,12 +939,11 @@ def _controller_frfs(controller: Any, f: NDArray) -> Callable[[NDArray], NDArray
     )
 
 
-def _poles_ok(controller: Any, rho: NDArray) -> bool:
+def _poles_ok(controller: Any, rho: NDArray, T: float) -> bool:
     base = (
         controller if isinstance(controller, NotchPIDParams) else getattr(controller, "base", None)
     )
     if isinstance(base, NotchPIDParams):
-        T = float(getattr(controller, "T", getattr(controller, "Ts", 1e-4)))
         return controller_poles_stable(params_from_rho(rho, base), T)
     return True
 

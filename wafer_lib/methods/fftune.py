@@ -388,12 +388,26 @@ def feedforward_signal(
 def cost(error: ArrayLike, Ts: float) -> float:
     """Return ``J = Ts sum e^2`` (m^2 s), the sampled cost of Eq (20).
 
+    Raises
+    ------
+    ValueError
+        If ``error`` is empty (no samples: a cost of 0 would read as a perfect trial), not
+        1-dimensional or holds a non-finite value (named with its index), or ``Ts`` is not
+        a finite number > 0.
+
     Examples
     --------
     >>> cost([1e-6, -2e-6], 4e-4)
     2e-15
+    >>> cost([0.0], 4e-4)  # one sample is enough
+    0.0
     """
     e = _checks.finite_array("error", error)
+    if e.size == 0:
+        raise ValueError(
+            "error must hold at least one sample (an empty error would cost 0, a perfect "
+            "trial), got an empty array"
+        )
     return float(_checks.positive("Ts", Ts) * np.dot(e, e))
 
 

@@ -248,7 +248,8 @@ def experiment_seeds(
     Parameters
     ----------
     rng_or_seed : int, Generator or SeedSequence
-        Passed to :func:`numpy.random.default_rng`; a Generator is advanced.
+        Passed to :func:`numpy.random.default_rng`; a Generator is advanced. None is
+        refused: it would draw fresh entropy, and the experiments could not be repeated.
     count : int
         Number of seeds (3: experiments I, II, III).
 
@@ -256,13 +257,20 @@ def experiment_seeds(
     -------
     tuple of int
 
+    Raises
+    ------
+    ValueError
+        If ``rng_or_seed`` is not an integer >= 0, a :class:`numpy.random.Generator` or a
+        :class:`numpy.random.SeedSequence` (None included), or ``count`` is not an
+        integer >= 1.
+
     Examples
     --------
     >>> experiment_seeds(0) == experiment_seeds(0), len(set(experiment_seeds(0)))
     (True, 3)
     """
     n = _checks.positive_int("count", count)
-    rng = np.random.default_rng(rng_or_seed)
+    rng = np.random.default_rng(_seed_source("rng_or_seed", rng_or_seed))
     return tuple(int(s) for s in rng.integers(0, 2**63 - 1, size=n))
 
 
@@ -285,7 +293,8 @@ def ift_estimate(
     rho : array_like, shape (m,)
         Parameters at which to estimate.
     rng_or_seed : int, Generator or SeedSequence
-        Source of the three experiments' seeds (:func:`experiment_seeds`).
+        Source of the three experiments' seeds (:func:`experiment_seeds`); required, so that
+        the experiments can be repeated (None is refused).
     reuse_experiment_one : bool
         If True, use experiment I's output instead of a third experiment (two experiments):
         the biased estimate the paper warns against ("This would not be the case if,
@@ -295,6 +304,13 @@ def ift_estimate(
     Returns
     -------
     IFTEstimate
+
+    Raises
+    ------
+    ValueError
+        If ``rng_or_seed`` is not an integer >= 0, a Generator or a SeedSequence (None would
+        draw fresh entropy: an experiment nobody can repeat), or ``rho`` is not finite or
+        has the wrong length; before any experiment runs.
 
     Notes
     -----
@@ -327,9 +343,10 @@ def ift_estimate(
     >>> est.experiments, est.gradient.shape, est.hessian.shape, est.dedrho.shape
     (3, (13,), (13, 13), (13, 500))
     """
+    source = _seed_source("rng_or_seed", rng_or_seed)
     r = _rho_vector(rho, controller)
     C = controller.controller(r)
-    s1, s2, s3 = experiment_seeds(rng_or_seed)
+    s1, s2, s3 = experiment_seeds(source)
     rec1 = machine.run(C, None, seed=s1)
     e1 = np.asarray(rec1.e, dtype=float)
     rec2 = machine.run(C, e1, seed=s2)
@@ -479,7 +496,8 @@ def run_ift(
     gamma : float
         Step size of Eq (7), 0 < gamma <= 1.
     seed : int, Generator or SeedSequence
-        Source of every experiment's disturbance seed.
+        Source of every experiment's disturbance seed (None is refused: the run could not be
+        repeated).
     max_relative_step : float, optional
         Safeguard (not in the paper): scale the step so that no parameter changes by more
         than this fraction, ``max_j |drho_j / rho_j| <= max_relative_step``. None (default)
@@ -488,6 +506,13 @@ def run_ift(
     Returns
     -------
     IFTRun
+
+    Raises
+    ------
+    ValueError
+        If ``iterations``, ``gamma`` or ``max_relative_step`` is out of range, ``rho0`` is
+        not finite or gives no controller, or ``seed`` is not an integer >= 0, a Generator
+        or a SeedSequence (None included); before any experiment runs.
 
     Notes
     -----
@@ -509,9 +534,10 @@ def run_ift(
     gam = _gamma(gamma)
     if max_relative_step is not None:
         _checks.positive("max_relative_step", max_relative_step)
+    source = _seed_source("seed", seed)
     rho = _rho_vector(rho0, controller)
     controller.controller(rho)  # a bad rho0 raises here
-    master = np.random.default_rng(seed)
+    master = np.random.default_rng(source)
     rhos, costs, grads, steps = [rho], [], [], []
     n_exp, stopped = 0, ""
     for _ in progress.iterate(range(its), "IFT iterations"):
@@ -568,6 +594,25 @@ def _gamma(gamma: float) -> float:
     if g > 1.0:
         raise ValueError(f"gamma must lie in (0, 1] (Eq 7), got {gamma!r}")
     return g
+
+
+def _seed_source(name: str, value: object) -> int | np.random.Generator | np.random.SeedSequence:
+    """``value`` if it is an integer >= 0, a Generator or a SeedSequence, else raise."""
+    if isinstance(value, np.random.Generator | np.random.SeedSequence):
+        return value
+    if isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= 0:
+        return value
+    why = (
+        " (None would draw fresh entropy from the operating system: an experiment that "
+        "cannot be repeated; pass a seed)"
+        if value is None
+        else ""
+    )
+    raise ValueError(
+        f"{name} must be an integer >= 0, a numpy.random.Generator or a "
+        f"numpy.random.SeedSequence, so that the experiments can be repeated, got "
+        f"{value!r}{why}"
+    )
 
 
 def _rho_vector(rho: ArrayLike, controller: ControllerParameterization) -> NDArray[np.float64]:

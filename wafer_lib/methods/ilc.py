@@ -85,6 +85,11 @@ DENSE_CERTIFICATE_MAX_N = 2000
 #: A zero of the delay-compensated model with modulus above 1 + this is "outside the unit
 #: circle": its causal inverse grows exponentially and :func:`inverse_model_law` refuses it.
 UNSTABLE_ZERO_TOL = 1e-6
+#: A pole of the model with modulus above 1 - this is "on or outside the unit circle": the
+#: laws refuse such a model (:func:`_stable_model`). ILC learns a feedforward on a loop the
+#: feedback already stabilises, so the model is the process sensitivity of a stable loop
+#: (Eq 11); paper A's has its slowest pole at |z| = 0.99918, far inside this margin.
+UNIT_CIRCLE_POLE_TOL = 1e-6
 
 _TAILS = ("repeat", "zero")
 _N_FREQ = 4096
@@ -367,6 +372,13 @@ def p_type_law(
 
     and for j >= N - n_d the tail rule (``"repeat"``: :math:`u_{f,k+1}(N-n_d-1)`; ``"zero"``).
 
+    Raises
+    ------
+    ValueError
+        If ``system`` has a pole on or outside the unit circle (an integrator, an unstable
+        loop; see :func:`convergence_certificate`, which needs its frequency response), alpha
+        is outside the stable range, or ``tail`` or ``q`` is invalid.
+
     Examples
     --------
     >>> import control, numpy as np
@@ -374,7 +386,7 @@ def p_type_law(
     >>> law.update(np.zeros(3), np.array([0.0, 1.0, 2.0])).tolist()
     [1.0, 2.0, 2.0]
     """
-    m = state_space_matrices(system)
+    m = _stable_model(system)
     nd = relative_degree(m)
     low, high = stable_alpha_range(m, nd)
     a = _checks.finite("alpha", alpha)
@@ -413,6 +425,13 @@ def inverse_model_law(
     -------
     InverseModelLaw
 
+    Raises
+    ------
+    ValueError
+        If ``system`` has a pole on or outside the unit circle (its frequency response, which
+        the certificates use, is infinite there) or a zero outside it (an unstable causal
+        inverse), or ``gain``, ``tail`` or ``q`` is invalid.
+
     Notes
     -----
     Eq 16 with :math:`L = \\beta \\bar T^{-1}`: the delay-compensated model
@@ -443,7 +462,7 @@ def inverse_model_law(
     >>> law.update(np.zeros(3), np.array([0.0, 1.0, 1.0])).round(3).tolist()
     [2.0, 0.2, 0.2]
     """
-    m = state_space_matrices(system)
+    m = _stable_model(system)
     nd = relative_degree(m)
     sh = delay_compensated(m, nd)
     beta = _checks.in_range("gain", gain, 0.0, 2.0)
@@ -497,6 +516,12 @@ def norm_optimal_law(
     -------
     NormOptimalLaw
 
+    Raises
+    ------
+    ValueError
+        If ``system`` has a pole on or outside the unit circle (see :func:`p_type_law`),
+        ``n_samples`` is not > n_d, a weight is out of range, or ``tail`` or ``q`` is invalid.
+
     Notes
     -----
     With the nominal prediction :math:`\\bar e_{k+1} = \\bar e_k - \\bar T \\Delta u` on the
@@ -529,7 +554,7 @@ def norm_optimal_law(
     >>> law.update(np.zeros(3), np.array([0.0, 0.5, 0.95])).round(4).tolist()
     [1.0, 1.0, 1.0]
     """
-    m = state_space_matrices(system)
+    m = _stable_model(system)
     nd = relative_degree(m)
     n = _checks.positive_int("n_samples", n_samples)
     if n <= nd:
@@ -582,6 +607,13 @@ def convergence_certificate(
     ConvergenceCertificate
         Dense fields are None when ``dense`` is False.
 
+    Raises
+    ------
+    ValueError
+        If ``system`` has a pole on or outside the unit circle or another relative degree
+        than the law's, or ``n_samples`` does not fit the law (or exceeds
+        :data:`DENSE_CERTIFICATE_MAX_N` with ``dense=True``).
+
     Notes
     -----
     Every law is affine, :math:`u_{k+1} = A_\\ell u_k + B_\\ell e_k`; the dense matrices are
@@ -604,7 +636,7 @@ def convergence_certificate(
     >>> round(c.rho, 3), c.sigma_u > 1
     (0.5, True)
     """
-    plant = law.model if system is None else state_space_matrices(system)
+    plant = law.model if system is None else _stable_model(system)
     n = _checks.positive_int("n_samples", n_samples)
     if n <= law.n_d:
         raise ValueError(f"n_samples must be > n_d = {law.n_d}, got {n_samples!r}")
@@ -757,6 +789,31 @@ def run_ilc(
         divergence_factor=factor,
         certificate=cert,
     )
+
+
+def _stable_model(system: object) -> StateSpaceMatrices:
+    """The state-space model of ``system`` if its poles lie inside the unit circle, else raise.
+
+    A pole at z = 1 (an integrator) makes the frequency response infinite at DC and the
+    solve of :func:`wafer_lib.methods.lifted.frequency_response` singular; a pole outside
+    makes the lifted operator grow without bound: neither is the process sensitivity of a
+    stabilised loop that the laws assume.
+    """
+    m = state_space_matrices(system)
+    poles = np.linalg.eigvals(m.a) if m.n_states else np.zeros(0)
+    bad = poles[np.abs(poles) > 1.0 - UNIT_CIRCLE_POLE_TOL]
+    if bad.size:
+        shown = ", ".join(f"{complex(p):.6g}" for p in bad[:4])
+        raise ValueError(
+            f"system must be stable (every pole inside the unit circle, |z| <= 1 - "
+            f"{UNIT_CIRCLE_POLE_TOL:g}), got poles {shown}: the learning laws need the process "
+            f"sensitivity H_uf = P / (1 + P C) of a loop the feedback stabilises (paper A, "
+            f"Eq 11), not the open-loop plant. Pass control.feedback(P, C) (as "
+            f"NominalModelA.process_sensitivity does); if the system is that already, cancel "
+            f"the pole-zero pair at z = 1 of a product such as P * S with control.minreal, "
+            f"or fix the controller so that the loop is stable"
+        )
+    return m
 
 
 def _check_signals(u: ArrayLike, e: ArrayLike, n_d: int) -> tuple[NDArray, NDArray]:

@@ -24,6 +24,7 @@ acceleration or the scan window.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,15 +32,31 @@ from numpy.typing import ArrayLike, NDArray
 
 from wafer_lib import _checks
 
-__all__ = ["PHASES", "ScanProfile", "Trajectory", "scan_trajectory", "profile_at"]
+__all__ = ["MAX_SAMPLES", "PHASES", "ScanProfile", "Trajectory", "scan_trajectory", "profile_at"]
 
 #: The phase labels of a scan trajectory, in time order.
 PHASES: tuple[str, ...] = ("rest", "acceleration", "scan")
 
+#: The most samples a trajectory may have: 2,000,000 (800 s at paper A's 0.4 ms). A trial
+#: records about ten signals of N float64 values (16 MB each at this limit), a learning run
+#: keeps one input per trial and the O(N) lifted operators work on arrays of N, so a longer
+#: trajectory is a memory problem (and almost surely a duration typed in the wrong unit)
+#: before it is a result. It is twice the longest trial of the benchmarks (1,000,000
+#: samples); the dense N x N lifted matrices have their own, far lower, limits.
+MAX_SAMPLES: int = 2_000_000
+
 
 @dataclass(frozen=True)
 class ScanProfile:
-    """Durations and velocity of a paper A scan (Fig 2); all in SI units."""
+    """Durations and velocity of a paper A scan (Fig 2); all in SI units.
+
+    Raises
+    ------
+    ValueError
+        If a duration, the velocity or ``Ts`` is out of range (naming it), the acceleration
+        spans fewer than two samples, or the trajectory would have more than
+        :data:`MAX_SAMPLES` samples (naming the durations and the resulting N).
+    """
 
     scan_velocity: float = 0.1875  # v (m/s), paper A, Problem Formulation
     rest_duration: float = 0.02  # standstill before the acceleration starts (s)
@@ -57,6 +74,16 @@ class ScanProfile:
             raise ValueError(
                 f"acceleration_duration must span at least two samples (>= {2 * self.Ts}), "
                 f"got {self.acceleration_duration!r}"
+            )
+        n = self.duration / self.Ts  # a float: no overflow before the check
+        if not (math.isfinite(n) and round(n) <= MAX_SAMPLES):  # round(n) is n_samples
+            raise ValueError(
+                f"rest_duration + acceleration_duration + scan_duration = "
+                f"{self.rest_duration!r} + {self.acceleration_duration!r} + "
+                f"{self.scan_duration!r} = {self.duration:g} s at Ts = {self.Ts!r} s gives "
+                f"N = {n:,.0f} samples; at most MAX_SAMPLES = {MAX_SAMPLES:,} are allowed "
+                f"({MAX_SAMPLES * self.Ts:g} s at this Ts): shorten the durations (in s) or "
+                f"raise Ts"
             )
 
     @property
