@@ -385,3 +385,12 @@ def test_every_parameter_rejects_bad_values_naming_itself_and_its_rule(notebook,
         text = str(info.value)
         assert text.startswith(f"{notebook}: {param.name} must be {param.rule()}"), text
         assert text.endswith(f"got {value!r}"), text
+
+
+def test_a_rule_between_parameters_fails_before_a_kernel_starts():
+    # the comparison needs another trajectory than its own (ComparisonSettings.__post_init__)
+    with pytest.raises(P.ParameterError, match=r"^comparison: new_scan_velocity must differ"):
+        P.check_values("comparison", {"new_scan_velocity": 0.1875})
+    with pytest.raises(P.ParameterError, match=r"new_scan_velocity must differ"):
+        P.check_values("comparison", {"scan_velocity": 0.25})  # equals the default new one
+    assert P.check_values("comparison", {"scan_velocity": 0.25, "new_scan_velocity": 0.3})

@@ -129,7 +129,26 @@ def check_values(notebook: str, values: Mapping[str, Any]) -> dict[str, Any]:
     if unknown:
         raise ParameterError(_unknown_message(notebook, unknown[0], spec))
     try:
-        return {name: spec[name].check(value) for name, value in values.items()}
+        checked = {name: spec[name].check(value) for name, value in values.items()}
+    except ParameterError as exc:
+        raise ParameterError(f"{notebook}: {exc}") from None
+    _check_together(notebook, checked)
+    return checked
+
+
+def _check_together(notebook: str, values: Mapping[str, Any]) -> None:
+    """Build the notebook's settings from ``values`` (defaults for the rest), so that a rule
+    between parameters (e.g. the comparison's ``new_scan_velocity != scan_velocity``) fails
+    here, before a kernel starts, as a single parameter out of range does."""
+    if notebook not in SETTINGS_CLASSES:
+        return
+    import importlib
+
+    module, cls, _extra = SETTINGS_CLASSES[notebook]
+    settings = getattr(importlib.import_module(module), cls)
+    names = {p.name for p in parameters_of(settings)}
+    try:
+        settings(**{k: v for k, v in values.items() if k in names})
     except ParameterError as exc:
         raise ParameterError(f"{notebook}: {exc}") from None
 
@@ -177,6 +196,7 @@ def check_namespace(notebook: str, namespace: MutableMapping[str, Any]) -> None:
             namespace[name] = p.check(namespace[name])
         except ParameterError as exc:
             raise ParameterError(f"{notebook}: {exc}") from None
+    _check_together(notebook, {name: namespace[name] for name in spec})
 
 
 def _assigned_names(source: str) -> tuple[list[str], list[str]]:
