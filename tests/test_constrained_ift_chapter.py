@@ -39,7 +39,7 @@ NOTEBOOK = ROOT / "notebooks" / "constrained_ift.ipynb"
         ("constrained", 1),
         ("step_rule", "fast"),
         ("slit", 0.0),
-        ("slit", 0.021),
+        ("slit", 0.0101),
         ("slit", float("nan")),
     ],
 )
@@ -59,7 +59,7 @@ def test_settings_refuse_a_bad_value_by_name(field, bad):
         ("step_rule", "trust_region"),
         ("step_rule", "paper"),
         ("slit", 1e-9),
-        ("slit", 0.02),
+        ("slit", 0.01),
     ],
 )
 def test_settings_accept_both_ends_of_every_range(field, good):
@@ -221,3 +221,11 @@ def test_the_notebook_is_thin():
     assert not any(re.search(r"^\s*(def|class) ", c, re.M) for c in code)
     assert "chapter.save(run, output_dir)" in "".join(code)
     assert "metrics.json" not in NOTEBOOK.read_text()
+
+
+def test_the_largest_slit_is_the_one_m_sd_still_fits():
+    # Remark 5's 500-sample window at 0.4 m/s and T = 0.1 ms: 250 samples = 0.01 m
+    assert chapter_run.SLIT_MAX == pytest.approx(0.01)
+    assert ConstrainedIftSettings(slit=chapter_run.SLIT_MAX).slit == 0.01
+    with pytest.raises(ParameterError, match=r"slit must be a finite number in \(0, 0.01\]"):
+        ConstrainedIftSettings(slit=0.0101)

@@ -92,3 +92,11 @@ def test_exposure_time_and_window():
 def test_bad_inputs_raise(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_a_window_too_long_for_the_record_is_refused_by_name():
+    # M_SD needs 2 n - 1 samples (M_A inside a window of M_A): n = 250 fits 500, 251 does not
+    ok = exposure.exposure_filters(np.zeros(500), 1e-4, 0.025)
+    assert ok.window == 250 and np.isfinite(ok.msd).sum() == 500 - 2 * 250 + 2
+    with pytest.raises(ValueError, match=r"T_e = 0.0251 s is n = 251 samples.*needs 2 n - 1 = 501"):
+        exposure.exposure_filters(np.zeros(500), 1e-4, 0.0251)

@@ -147,6 +147,12 @@ def moving_std(e: ArrayLike, n: int, centre: str = "local") -> NDArray[np.float6
 def exposure_filters(e: ArrayLike, Ts: float, Te: float, centre: str = "local") -> ExposureFilters:
     """Return M_A and M_SD of Eq (4) for an error record sampled at Ts.
 
+    Raises
+    ------
+    ValueError
+        If the record is shorter than the 2 n - 1 samples one value of M_SD needs (n the
+        samples of ``Te``): every M_SD would be undefined.
+
     Examples
     --------
     >>> r = exposure_filters(np.full(100, 2e-9), 1e-4, 5e-3)
@@ -154,6 +160,13 @@ def exposure_filters(e: ArrayLike, Ts: float, Te: float, centre: str = "local") 
     (50, 2.0, 0.0)
     """
     n = window_samples(Te, Ts)
+    size = np.asarray(e).size
+    if 2 * n - 1 > size:
+        raise ValueError(
+            f"the exposure window T_e = {Te:g} s is n = {n} samples at Ts = {Ts:g} s; M_SD "
+            f"(Eq 4) needs 2 n - 1 = {2 * n - 1} samples, the record has {size}: shorten T_e "
+            f"(the slit, or a faster scan) or lengthen the record"
+        )
     return ExposureFilters(
         ma=moving_average(e, n), msd=moving_std(e, n, centre), window=n, Te=float(Te)
     )

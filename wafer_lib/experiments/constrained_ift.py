@@ -43,7 +43,7 @@ from wafer_lib.experiments.safety import SafetyRecord
 from wafer_lib.experiments.settings import Settings, setting
 from wafer_lib.machines.stage_b import LoopFigures, StageB, loop_figures, plant_frf
 from wafer_lib.methods import cift, ift
-from wafer_lib.models import frf, notch_pid
+from wafer_lib.models import frf, notch_pid, spec_b
 from wafer_lib.models.frf import FRF
 from wafer_lib.models.notch_pid import NotchPIDParams, RoundingErrors
 from wafer_lib.models.spec_b import (
@@ -59,6 +59,7 @@ __all__ = [
     "SNR_BAND_HZ",
     "STEP_TABLE_ITERATIONS",
     "PAPER_TABLE_I",
+    "SLIT_MAX",
     "ConstrainedIftSettings",
     "TunedRun",
     "ConstrainedIftRun",
@@ -107,6 +108,23 @@ PAPER_TABLE_I: dict[str, str] = {
 }
 
 
+def _slit_max() -> float:
+    """The largest slit whose M_SD (Eq 4, centred) has a value in the cost window.
+
+    M_SD at t averages (e - M_A)^2 over a window of n = s / (v T) samples, and M_A itself needs
+    n samples, so 2 n - 1 samples must fit in the N = 500 samples of the cost window (Remark 5):
+    n <= (N + 1) // 2, i.e. s <= n_max v T with v the scan velocity of the reference.
+    """
+    ref = spec_b.scan_reference()
+    window = spec_b.error_window(ref)
+    v = float(ref.velocity[window].max())
+    return round(((int(window.sum()) + 1) // 2) * v * ref.Ts, 12)
+
+
+#: The largest slit height (m) the chapter handles: 0.01 m (250 samples at 0.4 m/s, 0.1 ms).
+SLIT_MAX: float = _slit_max()
+
+
 @dataclass(frozen=True)
 class ConstrainedIftSettings(Settings):
     """The chapter's knobs (the notebook's parameters), with their allowed values."""
@@ -120,9 +138,10 @@ class ConstrainedIftSettings(Settings):
     slit: float = setting(
         0.002,
         low=0.0,
-        high=0.02,
+        high=SLIT_MAX,
         low_open=True,
-        why="m; the exposure window s / v must fit the 500-sample evaluation record",
+        why="m; M_SD needs two exposure windows s / v inside the 500-sample cost window "
+        "at the scan velocity",
     )
 
 
