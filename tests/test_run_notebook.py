@@ -171,9 +171,12 @@ def test_an_interrupted_run_keeps_the_previous_run_and_marks_the_attempt(out, si
     assert marker["status"] == "failed" and "stage_a.ipynb" in marker["files"]
 
 
-def test_a_second_run_into_the_same_folder_fails_at_once_naming_the_first(out):
+def test_a_second_run_into_the_same_folder_fails_at_once_naming_the_first(out, tmp_path):
     before = snapshot(out)
-    first = start("stage_a", "--out", out, "-p", "seed", "5")
+    # the first run holds the folder for as long as the test needs (a stand-in notebook that
+    # waits), so that a loaded machine cannot let it finish and swap in before it is stopped
+    slow = notebooks_folder(tmp_path / "slow", "import time\n\ntime.sleep(600)")
+    first = start("stage_a", "--out", out, "-p", "seed", "5", "--notebooks", slow)
     try:
         while not list(out.parent.glob(f"{out.name}.partial-{first.pid}")):  # holds the lock
             assert first.poll() is None, first.communicate()[1][-3000:]

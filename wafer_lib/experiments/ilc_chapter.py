@@ -44,7 +44,7 @@ from wafer_lib.experiments.settings import Settings, setting
 from wafer_lib.machines.stage_a import StageA, StageAParams, comparison_machine, quiet
 from wafer_lib.methods import ilc, lifted
 from wafer_lib.methods.counting import OperationCount
-from wafer_lib.methods.ilc import ConvergenceCertificate, IlcResult
+from wafer_lib.methods.ilc import DENSE_CERTIFICATE_MAX_N, ConvergenceCertificate, IlcResult
 from wafer_lib.models.data import Trial
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
@@ -129,7 +129,9 @@ class IlcSettings(Settings):
     p_alpha: float = setting(3e4, low=0.0, high=1e7, low_open=True, why="the gain alpha of Eq 12")
     p_iterations: int = setting(400, low=1, high=5000)
     long_iterations: int = setting(300, low=1, high=5000)
-    certificate_samples: int = setting(200, low=20, high=3000, why="dense O(N^3) certificates")
+    certificate_samples: int = setting(
+        200, low=20, high=DENSE_CERTIFICATE_MAX_N, why="dense O(N^3) certificates"
+    )
 
 
 # ------------------------------------------------------------------------------ the record
