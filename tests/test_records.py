@@ -93,6 +93,16 @@ def test_file_name_is_snake_case():
 
     assert IlcRun.file_name() == "ilc_run"
 
+    @dataclass(frozen=True)
+    class StageARun(Record):
+        x: int = 0
+
+    @dataclass(frozen=True)
+    class FRFRun(Record):
+        x: int = 0
+
+    assert StageARun.file_name() == "stage_a_run" and FRFRun.file_name() == "frf_run"
+
 
 def test_missing_corrupt_and_foreign_files_are_named(tmp_path):
     with pytest.raises(RecordError, match=r"outer\.json: no such file"):

@@ -45,7 +45,7 @@ import scipy.linalg
 
 from wafer_lib.experiments.records import Record
 from wafer_lib.experiments.settings import Settings, setting
-from wafer_lib.machines.stage_a import StageA, StageAParams
+from wafer_lib.machines.stage_a import StageA, StageAParams, quiet
 from wafer_lib.methods import ilc, lifted
 from wafer_lib.models.nominal_a import NominalModelA, nominal_feedforward
 from wafer_lib.models.trajectory import ScanProfile, scan_trajectory
@@ -67,7 +67,6 @@ __all__ = [
     "prose_numbers",
 ]
 
-QUIET = dict(noise_std=0.0, disturbance_std=0.0)
 DENSE_MAX_N = 12_000  # dense norm-optimal needs ~32 N^2 bytes: 4.6 GB at 12,000
 
 
@@ -271,7 +270,7 @@ def _trial_at(n, machine, model, sysc, pyloop, floor, repeats, control_max_n, ou
 
 
 def bench_trial(sizes, repeats, control_max_n, out, quick):
-    params = StageAParams(**QUIET)
+    params = quiet(StageAParams())
     model = NominalModelA()
     machine = StageA(params)
     sysc = _control_system(params, model)

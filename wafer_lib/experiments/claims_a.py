@@ -26,7 +26,7 @@ import math
 from typing import Any
 
 from wafer_lib.evaluation.paper_a import CLAIMS as RANK_DEFINITIONS
-from wafer_lib.evaluation.paper_a import TABLE_1, TABLE_1_ROWS
+from wafer_lib.evaluation.paper_a import TABLE_1, TABLE_1_ROWS, claim_holds
 from wafer_lib.experiments.claims import Claim, Evidence, Outcome, Threshold
 
 __all__ = [
@@ -80,8 +80,8 @@ def _rank_criterion(definition) -> Any:
                     leads.append(other / own[row] - 1.0 if own[row] > 0 else math.inf)
                 else:
                     leads.append(own[row] / other - 1.0 if other > 0 else math.inf)
-        margin = min(leads)
-        holds = all(x > RANK_LEAD.value for x in leads)
+        margin = min(leads)  # the weakest lead; the verdict is paper_a's own rank test
+        holds = claim_holds(definition, values)
         parts = []
         for row in definition.rows:
             nums = ", ".join(

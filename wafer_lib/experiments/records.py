@@ -35,6 +35,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import tempfile
 import typing
 from pathlib import Path
@@ -84,13 +85,15 @@ class Record:
     # -- a folder ----------------------------------------------------------------------------
     @classmethod
     def file_name(cls) -> str:
-        """The file stem of a saved run: the class name in snake case (``IlcRun``: ``ilc_run``)."""
-        out = []
-        for i, ch in enumerate(cls.__name__):
-            if ch.isupper() and i and not cls.__name__[i - 1].isupper():
-                out.append("_")
-            out.append(ch.lower())
-        return "".join(out)
+        """The file stem of a saved run: the class name in snake case.
+
+        A capital starts a word, and so does the last capital of a run of capitals followed
+        by a lower-case letter: ``IlcRun`` is ``ilc_run``, ``StageARun`` ``stage_a_run``,
+        ``FRFRun`` ``frf_run``.
+        """
+        name = cls.__name__
+        name = re.sub(r"([A-Z]+)([A-Z][a-z])", r"\1_\2", name)
+        return re.sub(r"([a-z0-9])([A-Z])", r"\1_\2", name).lower()
 
     def save(self, folder: str | os.PathLike, name: str | None = None) -> Path:
         """Write ``<folder>/<name>.json`` (+ ``.npz`` of large arrays) atomically; return its path.

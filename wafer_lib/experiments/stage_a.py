@@ -95,11 +95,6 @@ class StageARun(Record):
     timing_samples: int
     trial_ms: float
 
-    @classmethod
-    def file_name(cls) -> str:
-        """``stage_a_run``: the saved run is ``stage_a_run.json`` (+ ``.npz``)."""
-        return "stage_a_run"
-
 
 def run(settings: StageASettings) -> StageARun:
     """Run the stage chapter: loop figures, reference, baseline trials, timing (module doc).

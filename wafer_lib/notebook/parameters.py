@@ -58,8 +58,8 @@ _OUTPUT_DIR = Param("output_dir", str, None, why="a folder, created if missing")
 _RESULTS_DIR = Param("results_dir", str, None, why="the folder of the three method runs' results")
 
 
-#: Notebooks whose run is a library function with a settings class: ``notebook: (module,
-#: class, extra)``. Their parameters are the settings' fields in order (defaults and ranges
+#: Every notebook's settings class (its run is a library function): ``notebook: (module,
+#: class, extra)``. Its parameters are the settings' fields in order (defaults and ranges
 #: from :func:`wafer_lib.experiments.settings.parameters_of`) followed by the notebook-only
 #: ``extra`` ones (folders), the order of the notebook's parameters cell.
 SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {
@@ -83,10 +83,6 @@ SETTINGS_CLASSES: dict[str, tuple[str, str, tuple[Param, ...]]] = {
         (_OUTPUT_DIR, _RESULTS_DIR),
     ),
 }
-
-#: For each notebook (file stem) without a settings class, its parameters in the order of its
-#: parameters cell.
-_LEGACY_PARAMETERS: dict[str, tuple[Param, ...]] = {}
 
 
 #: The parameter sets the book itself runs (``make book``), as changes from the defaults: the
@@ -140,12 +136,7 @@ def _check_together(notebook: str, values: Mapping[str, Any]) -> None:
     """Build the notebook's settings from ``values`` (defaults for the rest), so that a rule
     between parameters (e.g. the comparison's ``new_scan_velocity != scan_velocity``) fails
     here, before a kernel starts, as a single parameter out of range does."""
-    if notebook not in SETTINGS_CLASSES:
-        return
-    import importlib
-
-    module, cls, _extra = SETTINGS_CLASSES[notebook]
-    settings = getattr(importlib.import_module(module), cls)
+    settings = _settings_class(notebook)
     names = {p.name for p in parameters_of(settings)}
     try:
         settings(**{k: v for k, v in values.items() if k in names})
@@ -242,23 +233,26 @@ def _spec(notebook: str) -> tuple[Param, ...]:
         raise ParameterError(f"no notebook named {notebook!r}; the notebooks are {known}") from None
 
 
+def _settings_class(notebook: str) -> type:
+    """The settings class of ``notebook`` (imported only when a notebook is asked for)."""
+    import importlib
+
+    module, cls, _extra = SETTINGS_CLASSES[notebook]
+    return getattr(importlib.import_module(module), cls)
+
+
 class _Specs(Mapping):
-    """``{notebook: parameters}``; a settings class is imported only when its notebook is asked."""
+    """``{notebook: parameters}``: the settings' fields, then the notebook-only ones."""
 
     def __getitem__(self, notebook: str) -> tuple[Param, ...]:
-        if notebook in SETTINGS_CLASSES:
-            import importlib
-
-            module, cls, extra = SETTINGS_CLASSES[notebook]
-            settings = getattr(importlib.import_module(module), cls)
-            return parameters_of(settings) + tuple(extra)
-        return _LEGACY_PARAMETERS[notebook]
+        extra = SETTINGS_CLASSES[notebook][2]
+        return parameters_of(_settings_class(notebook)) + tuple(extra)
 
     def __iter__(self):
-        return iter(sorted(set(SETTINGS_CLASSES) | set(_LEGACY_PARAMETERS)))
+        return iter(sorted(SETTINGS_CLASSES))
 
     def __len__(self) -> int:
-        return len(set(SETTINGS_CLASSES) | set(_LEGACY_PARAMETERS))
+        return len(SETTINGS_CLASSES)
 
 
 #: For each notebook (file stem), its parameters in the order of its parameters cell.
